@@ -14,15 +14,21 @@ Target: >= 5 frames/s at 1280x960 with labels and depth on a 2-core machine.
 
 from __future__ import annotations
 
-import argparse
 import os
-import tempfile
-import time
-from pathlib import Path
 
-from semvo.sim.scenarios import get_scenario
-from semvo.sim.simulate import FrameJob, RunSettings, simulate_sequence
-from semvo.sim.writer import JPEG_QUALITY
+# this process's CPU-time figure stands for a worker's: one BLAS thread, as the workers have
+# (semvo.sim.simulate starts them so); set before numpy loads
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import argparse  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from semvo.sim.scenarios import get_scenario  # noqa: E402
+from semvo.sim.simulate import FrameJob, RunSettings, simulate_sequence  # noqa: E402
+from semvo.sim.writer import JPEG_QUALITY  # noqa: E402
 
 CASES = (("campus-static", (1280, 960)), ("campus-dynamic", (1280, 960)), ("street-vehicle", (1280, 960)),
          ("campus-static", (640, 480)), ("campus-dynamic", (640, 480)))

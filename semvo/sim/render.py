@@ -65,27 +65,38 @@ class RenderOutput:
     moving: np.ndarray
 
 
-# columns of the per-triangle shading table (one gather per hit reads a whole row)
-_UV0, _UV_E1, _UV_E2, _NORMAL, _COLOUR, _TEXEL_M, _TEXTURE = (slice(0, 2), slice(2, 4), slice(4, 6),
-                                                               slice(6, 9), slice(9, 12), 12, 13)
-_TABLE_COLUMNS = 14
+# rows of the shading table, one column per triangle: stored quantity-major so that after the
+# per-hit gather every quantity is one contiguous array (the hit-major layout streamed the whole
+# gathered table from memory once per quantity read)
+_U0, _V0, _U_E1, _V_E1, _U_E2, _V_E2 = range(6)
+_NORMAL = slice(6, 9)
+_COLOUR = slice(9, 12)
+_TEXEL_M, _TEXTURE = 12, 13
+_TABLE_ROWS = 14
 
 
 def _shading_table(mesh: Mesh, atlas: TextureAtlas, lighting: Lighting) -> np.ndarray:
-    """[N, 14] float32 per-triangle rows: texel coordinates of vertex 0 and the two edges, the
-    normal, tint * light, level-0 texel size (m) and texture id."""
+    """[14, N] float32, one column per triangle: texel coordinates (u, v) of vertex 0 and of the
+    two edges, the normal, tint * light (RGB), level-0 texel size (m) and texture id."""
     texel_m = atlas.texel_m[mesh.texture_ids]
     uv = mesh.uv_m / texel_m[:, None, None]
     light = lighting.ambient + lighting.sun * np.maximum(mesh.normals @ lighting.sun_direction(), 0.0)
-    table = np.empty((len(mesh), _TABLE_COLUMNS), np.float32)
-    table[:, _UV0] = uv[:, 0]
-    table[:, _UV_E1] = uv[:, 1] - uv[:, 0]
-    table[:, _UV_E2] = uv[:, 2] - uv[:, 0]
-    table[:, _NORMAL] = mesh.normals
-    table[:, _COLOUR] = mesh.tints * light[:, None]
-    table[:, _TEXEL_M] = texel_m
-    table[:, _TEXTURE] = mesh.texture_ids
+    table = np.empty((_TABLE_ROWS, len(mesh)), np.float32)
+    table[[_U0, _V0]] = uv[:, 0].T
+    table[[_U_E1, _V_E1]] = (uv[:, 1] - uv[:, 0]).T
+    table[[_U_E2, _V_E2]] = (uv[:, 2] - uv[:, 0]).T
+    table[_NORMAL] = mesh.normals.T
+    table[_COLOUR] = (mesh.tints * light[:, None]).T
+    table[_TEXEL_M] = texel_m
+    table[_TEXTURE] = mesh.texture_ids
     return table
+
+
+def _packed_texels(atlas: TextureAtlas) -> np.ndarray:
+    """[M] uint32, the atlas texels as RGBX words: one 4-byte gather per hit, not three bytes."""
+    rgbx = np.zeros((len(atlas.texels), 4), np.uint8)
+    rgbx[:, :3] = atlas.texels
+    return rgbx.view(np.uint32).ravel()
 
 
 def _scene(mesh: Mesh):
@@ -115,6 +126,7 @@ class Renderer:
         self.noise_std, self.blur_sigma = float(noise_std), float(blur_sigma)
         mask = camera.valid_mask()
         self._valid = mask
+        self._valid_rgb = np.repeat(mask[:, :, None], 3, axis=2).astype(np.uint8)
         self._pixel_index = np.flatnonzero(mask)
         grid = camera.bearing_grid()
         self._bearings_cam = np.ascontiguousarray(grid[mask], np.float32)
@@ -122,10 +134,10 @@ class Renderer:
         self._static_scene = _scene(world.mesh)
         self._static_table = _shading_table(world.mesh, atlas, self.lighting)
         self._static_classes = world.mesh.class_ids
-        self._origins = np.zeros((len(self._pixel_index), 3), np.float32)
         self._sky_zenith = np.asarray(self.lighting.sky_zenith, np.float32)
         self._sky_horizon = np.asarray(self.lighting.sky_horizon, np.float32)
         self._level_offsets = atlas.level_offsets.astype(np.int32)
+        self._texels_rgbx = _packed_texels(atlas)
         self._noise_bank: np.ndarray | None = None
 
     @staticmethod
@@ -150,9 +162,9 @@ class Renderer:
         T_world_cam = np.asarray(T_world_cam, np.float64)
         centre = T_world_cam[:3, 3]
         directions = self._bearings_cam @ T_world_cam[:3, :3].astype(np.float32).T
-        origins = self._origins
-        origins[:] = centre.astype(np.float32)
-        hit = self._static_scene.run(origins, directions, output=1)
+        # one origin for every ray: a broadcast view (embreex reads strided arrays), not a copy
+        centre32 = centre.astype(np.float32)
+        hit = self._static_scene.run(np.broadcast_to(centre32, directions.shape), directions, output=1)
         prim, tfar, u, v = hit["primID"], hit["tfar"], hit["u"], hit["v"]
         table, classes = self._static_table, self._static_classes
         moving = np.zeros(len(prim), bool)
@@ -160,12 +172,12 @@ class Renderer:
         rays = self._agent_rays(T_world_cam, *self.agents.bounding_spheres_at(t, centre[:2], AGENT_RADIUS_M))
         if len(agent_mesh) and len(rays):
             limit = np.minimum(tfar[rays], np.float32(AGENT_RADIUS_M + 10.0))
-            agent_hit = _scene(agent_mesh).run(np.ascontiguousarray(origins[rays]),
-                                               np.ascontiguousarray(directions[rays]), dists=limit, output=1)
+            agent_hit = _scene(agent_mesh).run(np.broadcast_to(centre32, (len(rays), 3)), directions[rays],
+                                               dists=limit, output=1)
             hits = agent_hit["primID"] >= 0
             agent_rays = rays[hits]
             moving[agent_rays] = True
-            table = np.concatenate([table, _shading_table(agent_mesh, self.atlas, self.lighting)])
+            table = np.concatenate([table, _shading_table(agent_mesh, self.atlas, self.lighting)], axis=1)
             classes = np.concatenate([classes, agent_mesh.class_ids])
             prim, tfar, u, v = prim.copy(), tfar.copy(), u.copy(), v.copy()
             prim[agent_rays] = agent_hit["primID"][hits] + len(self.world.mesh)
@@ -175,20 +187,21 @@ class Renderer:
         sky = prim < 0
         labels = np.full(len(prim), C.SKY, np.uint8)
         depth = np.full(len(prim), np.nan, np.float32)
+        colour = np.empty((3, len(prim)), np.float32)  # channel-major: long inner loops
         if sky.mean() > 0.1:  # shade the hits only (the gathers cost less than shading the sky)
-            colour = self._sky(directions)
-            hits = np.flatnonzero(~sky)
+            sky_rays, hits = np.flatnonzero(sky), np.flatnonzero(~sky)
+            colour[:, sky_rays] = self._sky(directions[sky_rays])
             p = prim[hits]
-            colour[hits] = self._shade(table[p], u[hits], v[hits], tfar[hits], directions[hits],
+            colour[:, hits] = self._shade(table[:, p], u[hits], v[hits], tfar[hits], directions[hits],
                                        self._pixel_angle[hits])
             labels[hits] = classes[p]
             depth[hits] = tfar[hits]
         else:
             safe_prim = np.maximum(prim, 0)
-            colour = self._shade(table[safe_prim], u, v, np.where(sky, np.float32(1.0), tfar), directions,
+            colour = self._shade(table[:, safe_prim], u, v, np.where(sky, np.float32(1.0), tfar), directions,
                                  self._pixel_angle)
             if sky.any():
-                colour[sky] = self._sky(directions[sky])
+                colour[:, sky] = self._sky(directions[sky])
             labels = np.where(sky, labels, classes[safe_prim])
             depth = np.where(sky, depth, tfar)
         return self._finish(colour, labels, depth, moving, gain, noise_seed)
@@ -231,33 +244,65 @@ class Renderer:
             mask[y0:y1, x0:x1] = True
         return np.flatnonzero(mask.ravel()[self._pixel_index])
 
-    def _shade(self, rows: np.ndarray, u, v, range_m, directions, pixel_angle) -> np.ndarray:
-        """[N, 3] float32 colours (0..255) of hits with shading-table `rows` [N, 14] at
-        barycentrics u, v [N], range [N] m, world ray directions [N, 3], pixel sizes [N] rad."""
-        uv = rows[:, _UV0] + u[:, None] * rows[:, _UV_E1] + v[:, None] * rows[:, _UV_E2]
-        normals = rows[:, _NORMAL]
-        cos = np.abs(normals[:, 0] * directions[:, 0] + normals[:, 1] * directions[:, 1]
-                     + normals[:, 2] * directions[:, 2])
-        footprint = range_m * pixel_angle / (np.maximum(cos, MIN_INCIDENCE) * rows[:, _TEXEL_M])
-        _, exponent = np.frexp(footprint)  # floor(log2(footprint)) + 1: the sharper level
-        levels = np.clip(exponent - 1, 0, MIP_LEVELS - 1)
-        texture = rows[:, _TEXTURE].astype(np.int32)
-        size_mask = np.right_shift(np.int32(TILE), levels) - 1
+    def _shade(self, columns: np.ndarray, u, v, range_m, directions, pixel_angle) -> np.ndarray:
+        """[3, N] float32 colours (RGB 0..255) of hits with shading-table `columns` [14, N] at
+        barycentrics u, v [N], range [N] m, world ray directions [N, 3], pixel sizes [N] rad.
+
+        `columns` (the caller's per-hit gather) is used as scratch space and overwritten: this
+        runs on ~0.5 M hits per 1280x960 frame, and fresh arrays of that size cost more to
+        allocate (page faults) than the arithmetic on them."""
+        # texel coordinates at level 0: vertex 0 + u * edge 1 + v * edge 2
+        u_texel, v_texel = columns[_U0], columns[_V0]
+        for edge_u, edge_v, weight in ((_U_E1, _V_E1, u), (_U_E2, _V_E2, v)):
+            columns[edge_u] *= weight
+            columns[edge_v] *= weight
+            u_texel += columns[edge_u]
+            v_texel += columns[edge_v]
+        # pixel footprint on the surface, in level-0 texels: range * pixel angle / |cos| / texel size
+        cos = columns[_NORMAL.start]
+        for axis in range(3):
+            columns[_NORMAL.start + axis] *= directions[:, axis]
+        cos += columns[_NORMAL.start + 1]
+        cos += columns[_NORMAL.start + 2]
+        np.abs(cos, out=cos)
+        np.maximum(cos, np.float32(MIN_INCIDENCE), out=cos)
+        cos *= columns[_TEXEL_M]
+        footprint = np.multiply(range_m, pixel_angle, out=columns[_TEXEL_M])
+        footprint /= cos
+        _, levels = np.frexp(footprint)  # floor(log2(footprint)) + 1: the sharper level is one less
+        levels -= 1
+        np.clip(levels, 0, MIP_LEVELS - 1, out=levels)
+        size = np.right_shift(np.int32(TILE), levels)
+        flat = self._level_offsets[columns[_TEXTURE].astype(np.int32), levels]
         # texel coordinates at level L = floor(level-0 coordinates / 2^L), wrapped to the tile
-        iu = np.right_shift(np.floor(uv[:, 0]).astype(np.int32), levels) & size_mask
-        iv = np.right_shift(np.floor(uv[:, 1]).astype(np.int32), levels) & size_mask
-        flat = self._level_offsets[texture, levels] + iv * (size_mask + 1) + iu
-        colour = self.atlas.texels[flat].astype(np.float32) * rows[:, _COLOUR]
-        haze = np.exp(-range_m / np.float32(self.lighting.haze_m))[:, None]
-        return colour * haze + self._sky_horizon * (1.0 - haze)
+        iv = np.floor(v_texel, out=v_texel).astype(np.int32)
+        np.right_shift(iv, levels, out=iv)
+        iv &= size - 1
+        iv *= size
+        flat += iv
+        iu = np.floor(u_texel, out=u_texel).astype(np.int32)
+        np.right_shift(iu, levels, out=iu)
+        size -= 1
+        iu &= size
+        flat += iu
+        colour = self._texels_rgbx[flat].view(np.uint8).reshape(-1, 4)[:, :3].T.astype(np.float32)
+        colour *= columns[_COLOUR]
+        # haze: blend towards the horizon colour, colour = horizon + (colour - horizon) * haze
+        haze = np.multiply(range_m, np.float32(-1.0 / self.lighting.haze_m), out=columns[_TEXEL_M])
+        np.exp(haze, out=haze)
+        horizon = self._sky_horizon[:, None]
+        colour -= horizon
+        colour *= haze
+        colour += horizon
+        return colour
 
     def _sky(self, directions: np.ndarray) -> np.ndarray:
-        """[N, 3] float32 sky colours for world directions [N, 3]: horizon to zenith gradient."""
-        up = np.sqrt(np.clip(directions[:, 2], 0.0, 1.0))[:, None]
-        return self._sky_horizon + (self._sky_zenith - self._sky_horizon) * up
+        """[3, N] float32 sky colours for world directions [N, 3]: horizon to zenith gradient."""
+        up = np.sqrt(np.clip(directions[:, 2], 0.0, 1.0))
+        return self._sky_horizon[:, None] + (self._sky_zenith - self._sky_horizon)[:, None] * up
 
     def _noise(self, noise_seed) -> np.ndarray:
-        """[N, 1] int16 sensor noise (grey: the same on the three channels, as luminance noise
+        """[N] int16 sensor noise (grey: the same on the three channels, as luminance noise
         after demosaicing mostly is): a window of a per-renderer bank at a seeded offset."""
         n = len(self._pixel_index)
         if self._noise_bank is None:
@@ -265,19 +310,21 @@ class Renderer:
             bank = bank_rng.standard_normal(2 * n, np.float32) * np.float32(self.noise_std)
             self._noise_bank = np.rint(bank).astype(np.int16)
         offset = int(np.random.default_rng(noise_seed).integers(0, n))
-        return self._noise_bank[offset:offset + n, None]
+        return self._noise_bank[offset:offset + n]
 
     def _finish(self, colour, labels, depth, moving, gain, noise_seed) -> RenderOutput:
         H, W = self.camera.height, self.camera.width
         colour *= np.float32(gain)
         if self.noise_std > 0:
             colour += self._noise(noise_seed)
-        image = np.zeros((H * W, 3), np.uint8)
-        image[self._pixel_index] = np.clip(colour, 0, 255)
-        image = image.reshape(H, W, 3)
+        image = np.zeros((H, W, 3), np.uint8)
+        rgb8 = np.ascontiguousarray(np.clip(colour, 0, 255, out=colour).astype(np.uint8).T)
+        # scatter whole 3-byte pixels (one element each) rather than three channels
+        pixel = np.dtype((np.void, 3))
+        image.view(pixel).ravel()[self._pixel_index] = rgb8.view(pixel).ravel()
         if self.blur_sigma > 0:
             image = cv2.GaussianBlur(image, (0, 0), self.blur_sigma)
-            image[~self._valid] = 0
+            image *= self._valid_rgb  # 0 outside the valid area again (an order quicker than a mask)
         full_labels = np.full(H * W, UNKNOWN, np.uint8)
         full_labels[self._pixel_index] = labels
         full_depth = np.full(H * W, np.nan, np.float32)

@@ -3,9 +3,10 @@ as they are rendered. `Simulation` is the library entry; `simulate_sequence` wri
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -156,6 +157,27 @@ def _run_in_worker(index: int) -> tuple[float, np.ndarray]:
     return _WORKER_JOB(index)
 
 
+# Thread-pool sizes of the BLAS / OpenMP libraries numpy may load. Workers already use every CPU;
+# a multi-threaded BLAS in each (numpy's OpenBLAS spins its threads after every product) cost
+# ~30% of the CPU time of a 1280x960 frame and slowed the other workers.
+SINGLE_THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def _single_threaded_children() -> Iterator[None]:
+    """Processes started inside this context get one BLAS / OpenMP thread each (read when a
+    library loads, so it must be in the environment the process starts with); the parent's
+    environment is restored on exit. Values the user set are kept."""
+    added = [name for name in SINGLE_THREAD_ENV if name not in os.environ]
+    for name in added:
+        os.environ[name] = "1"
+    try:
+        yield
+    finally:
+        for name in added:
+            os.environ.pop(name, None)
+
+
 def default_workers() -> int:
     """Rendering processes: one per CPU, at most 4."""
     return max(1, min(4, os.cpu_count() or 1))
@@ -201,8 +223,9 @@ def simulate_sequence(scenario: Scenario, out_dir: Path, frames: int, seed: int,
             _record(writer, results, frames, progress)
         else:
             context = multiprocessing.get_context("spawn")  # no fork: Embree's threads do not survive it
-            with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
-                                     initargs=(settings,)) as pool:
+            with _single_threaded_children(), ProcessPoolExecutor(workers, mp_context=context,
+                                                                  initializer=_init_worker,
+                                                                  initargs=(settings,)) as pool:
                 try:
                     _record(writer, pool.map(_run_in_worker, range(frames)), frames, progress)
                 finally:

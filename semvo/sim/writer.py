@@ -20,7 +20,13 @@ from semvo.io.trajectory import format_tum_line
 
 JPEG_QUALITY = 95
 PNG_COMPRESSION = 1  # images: fastest
-LABEL_PNG_COMPRESSION = 6  # label maps: level 9 is 6x slower for 15% less
+# Label and depth maps: zlib level 1 after PNG's "up" filter (each row minus the one above). On
+# 1280x960 frames this is as small as level 6 with adaptive filters for labels (27 kB, 4x
+# quicker) and smaller than level 1 with adaptive filters for depth (440 vs 480 kB, 2x quicker);
+# run-length matching suits the long runs of equal labels.
+LABEL_PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP,
+                    cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE]
+DEPTH_PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
 FRAME_FOLDERS = ("images", "semantics", "depth", "panoramas", "panorama_labels")
 
 
@@ -37,7 +43,7 @@ def write_label_map(path: Path, labels: np.ndarray) -> None:
     """A uint8 [H, W] label map as a compact single-channel PNG (semvo.io.read_labels reads it)."""
     if labels.dtype != np.uint8 or labels.ndim != 2:
         raise ValueError("labels must be a uint8 [H, W] array")
-    if not cv2.imwrite(str(path), labels, [cv2.IMWRITE_PNG_COMPRESSION, LABEL_PNG_COMPRESSION]):
+    if not cv2.imwrite(str(path), labels, LABEL_PNG_PARAMS):
         raise OSError(f"{path}: cannot write the label map")
 
 
@@ -52,7 +58,7 @@ def depth_to_millimetres(depth_m: np.ndarray) -> np.ndarray:
 
 def write_depth_map(path: Path, depth_m: np.ndarray) -> None:
     """Range along the ray, metres [H, W], as a uint16 millimetre PNG (semvo.io.read_depth)."""
-    if not cv2.imwrite(str(path), depth_to_millimetres(depth_m)):
+    if not cv2.imwrite(str(path), depth_to_millimetres(depth_m), DEPTH_PNG_PARAMS):
         raise OSError(f"{path}: cannot write the depth map")
 
 
