@@ -88,6 +88,7 @@ class Odometry:
         self.last_info: FrameInfo | None = None
         self._previous_t: float | None = None
         self._posed_frames: set[int] = set()
+        self._avoid: np.ndarray | None = None  # this frame's detection mask from the class policy
 
     # --- the stream ---------------------------------------------------------------------------
     def step(self, frame: Frame) -> list[FrameStats]:
@@ -115,7 +116,8 @@ class Odometry:
     def _process(self, frame: Frame) -> FrameStats:
         started = time.perf_counter()
         grey = frame.image if frame.image.ndim == 2 else cv2.cvtColor(frame.image, cv2.COLOR_RGB2GRAY)
-        tracks = self.tracker.track(grey, self._predict_pixels(frame.t))
+        self._avoid = self.gate.detection_mask(frame.semantics)  # where new corners would be dropped
+        tracks = self.tracker.track(grey, self._predict_pixels(frame.t), avoid=self._avoid)
         ids = tracks.ids
         bearings = self.camera.unproject(tracks.pixels.astype(np.float64))
         gate = self.gate.update(tracks, frame.semantics)
@@ -136,7 +138,7 @@ class Odometry:
                 keyframe = self._maybe_keyframe(frame, ids, bearings, pose, grey)
         self.last_info = self._frame_info(frame, tracks, gate.usable, pose if not lost else None, keyframe)
         if self.state is State.TRACKING and self.tracker.needs_replenish():
-            self.tracker.replenish(grey)
+            self.tracker.replenish(grey, avoid=self._avoid)
         self.frames_processed += 1
         self._previous_t = frame.t
         return FrameStats(
@@ -381,7 +383,7 @@ class Odometry:
 
     def _replenish_at(self, keyframe: Keyframe, grey: np.ndarray) -> None:
         """New corners at a keyframe, observed by it at once so they can be mapped at the next frames."""
-        tracks = self.tracker.replenish(grey)
+        tracks = self.tracker.replenish(grey, avoid=self._avoid)
         newborn = tracks.age == 0
         if newborn.any():
             bearings = self.camera.unproject(tracks.pixels[newborn].astype(np.float64))

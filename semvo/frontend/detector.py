@@ -111,7 +111,7 @@ class FeatureDetector:
         return row * cfg.grid_cols + col
 
     def detect(self, grey: np.ndarray, existing: np.ndarray | None = None,
-               max_new: int | None = None) -> np.ndarray:
+               max_new: int | None = None, avoid: np.ndarray | None = None) -> np.ndarray:
         """New corners, best first within each bucket's quota.
 
         Args:
@@ -119,6 +119,8 @@ class FeatureDetector:
             existing: [M, 2] pixels of current tracks: new corners keep min_distance_px from them,
                 and they use up their buckets' quotas.
             max_new: at most this many corners; default max_features - M.
+            avoid: optional bool [H, W], pixels where no corner may be placed (e.g. the classes
+                the semantic policy drops: a corner there would only be rejected).
         Returns:
             float32 [K, 2] pixels (x, y), K <= max_new.
         """
@@ -130,6 +132,10 @@ class FeatureDetector:
             return np.zeros((0, 2), dtype=np.float32)
         x0, y0, x1, y1 = self._roi
         mask = self.mask[y0:y1, x0:x1]
+        if avoid is not None:
+            if avoid.shape != grey.shape[:2]:
+                raise ValueError(f"avoid mask has shape {avoid.shape}, the image {grey.shape[:2]}")
+            mask = np.where(avoid[y0:y1, x0:x1], np.uint8(0), mask)
         if len(existing):
             mask = mask.copy()
             radius = int(np.ceil(cfg.min_distance_px))

@@ -25,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
+import cv2
 import numpy as np
 
 from semvo.classes import UNKNOWN_LABEL, ClassTable
@@ -58,6 +59,10 @@ class SemanticGateConfig:
     policy_mode: PolicyMode = PolicyMode.LABEL
     """LABEL: drop by the reference class; WINDOW: drop if any class of the reference set is
     dropped (stricter at object silhouettes, but also drops e.g. rooflines against the sky)."""
+    policy_guides_detection: bool = True
+    """With the class policy on, new corners are not detected on the dropped classes (nor within
+    `window_px` of them): they would only be dropped, and their share of the feature budget
+    goes to the classes that are kept."""
 
     def __post_init__(self):
         if self.window_px < 0:
@@ -176,6 +181,19 @@ class SemanticGate:
         if len(fresh):
             self._observe(tracks, labels_annular, fresh)
         return self._verdict(tracks)
+
+    def detection_mask(self, labels_annular: np.ndarray | None) -> np.ndarray | None:
+        """bool [H, W], where new corners should not be detected: pixels of the classes the
+        policy drops, dilated by `window_px` (a corner on an object's silhouette moves with it).
+        None when there are no labels, the policy is off, or `policy_guides_detection` is off."""
+        cfg = self.config
+        if labels_annular is None or not cfg.class_policy or not cfg.policy_guides_detection:
+            return None
+        dropped = self._drop_label[np.asarray(labels_annular)].view(np.uint8)
+        if cfg.window_px > 0:
+            side = 2 * cfg.window_px + 1
+            dropped = cv2.dilate(dropped, np.ones((side, side), np.uint8))
+        return dropped.view(bool)
 
     def _observe(self, tracks: Tracks, labels: np.ndarray, rows: np.ndarray) -> None:
         sets, centre = sample_label_sets(labels, tracks.pixels[rows], self.config.window_px,

@@ -113,7 +113,8 @@ class FeatureTracker:
         """The tracks of the latest frame."""
         return self._tracks
 
-    def track(self, image: np.ndarray, predicted_pixels: np.ndarray | None = None) -> Tracks:
+    def track(self, image: np.ndarray, predicted_pixels: np.ndarray | None = None,
+              avoid: np.ndarray | None = None) -> Tracks:
         """Track the features into a new frame, then replenish if they run low.
 
         Args:
@@ -121,6 +122,7 @@ class FeatureTracker:
             predicted_pixels: optional float [N, 2], a guess of where each current track (rows of
                 `self.tracks`) lands in `image`, e.g. from a rotation prior; rows with NaN use the
                 current pixel. Used as KLT's initial flow (helps rapid rotation).
+            avoid: optional bool [H, W], where a replenishment must not place new corners.
         Returns:
             the tracks of this frame (survivors first, then newborns, ids increasing).
         """
@@ -134,25 +136,26 @@ class FeatureTracker:
             self._tracks = self._advance(self._grey, grey, predicted_pixels, frame)
         self._grey = grey
         if first or self.needs_replenish():
-            self.replenish()
+            self.replenish(avoid=avoid)
         return self._tracks
 
     def needs_replenish(self) -> bool:
         """Fewer than `replenish_fraction` of max_features tracks are alive."""
         return len(self._tracks) < self.config.replenish_fraction * self.detector.config.max_features
 
-    def replenish(self, image: np.ndarray | None = None) -> Tracks:
+    def replenish(self, image: np.ndarray | None = None, avoid: np.ndarray | None = None) -> Tracks:
         """Detect new features in the current frame up to max_features (e.g. at a keyframe).
 
         Args:
             image: the current frame, if the caller holds it; default: the image of the latest
                 `track` call (a different frame would place the newborns wrongly).
+            avoid: optional bool [H, W], pixels where no new corner may be placed.
         """
         if image is not None:
             self._grey = self._grey_image(image)
         if self._grey is None:
             raise RuntimeError("replenish() needs an image before the first track() call")
-        new = self.detector.detect(self._grey, existing=self._tracks.pixels)
+        new = self.detector.detect(self._grey, existing=self._tracks.pixels, avoid=avoid)
         if len(new):
             ids = np.arange(self._next_id, self._next_id + len(new), dtype=np.int64)
             self._next_id += len(new)

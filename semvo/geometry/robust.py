@@ -113,7 +113,9 @@ def huber_knee_deg(errors_sq: np.ndarray, threshold_deg: float) -> float:
     ``HUBER_KNEE_PER_MEDIAN`` times their median, kept within [1%, 100%] of ``threshold_deg``: inliers
     keep full weight while outliers that slipped under the threshold lose most of their pull.
     """
-    median_deg = np.degrees(np.sqrt(np.median(errors_sq))) if len(errors_sq) else threshold_deg
+    median_sq = float(np.median(errors_sq)) if len(errors_sq) else np.nan
+    # a chord/sine error may round to a tiny negative; no finite median: the threshold itself
+    median_deg = np.degrees(np.sqrt(max(median_sq, 0.0))) if np.isfinite(median_sq) else threshold_deg
     return float(np.clip(HUBER_KNEE_PER_MEDIAN * median_deg, 0.01 * threshold_deg, threshold_deg))
 
 

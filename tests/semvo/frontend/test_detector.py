@@ -78,3 +78,16 @@ def test_detection_is_deterministic(pal_camera, scenes):
     first = FeatureDetector(pal_camera).detect(image)
     second = FeatureDetector(pal_camera).detect(image)
     np.testing.assert_array_equal(first, second)
+
+
+def test_no_corners_where_the_avoid_mask_is_set(pal_camera, scenes):
+    detector = FeatureDetector(pal_camera, DetectorConfig(max_features=200, min_distance_px=6))
+    image = scenes.masked(scenes.make_texture(seed=6), pal_camera)
+    avoid = np.zeros(image.shape[:2], bool)
+    avoid[:, :160] = True  # the left half of the annulus
+    corners = detector.detect(image, avoid=avoid)
+    assert len(corners) > 50
+    assert np.all(corners[:, 0] >= 160 - 0.5)
+    assert np.count_nonzero(detector.detect(image)[:, 0] < 160) > 50  # without it, both halves
+    with pytest.raises(ValueError, match="avoid mask"):
+        detector.detect(image, avoid=avoid[:10])

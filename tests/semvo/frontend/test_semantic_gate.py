@@ -220,3 +220,31 @@ def test_gate_state_lives_in_the_tracker(pal_camera, scenes, class_table):
     deep = moved_car & (tracks.pixels[:, 0] > 203)
     assert not result.usable[deep].any() and result.usable[~moved_car].all()
     assert np.all(tracks.ref_label[moved_car] == CAR)
+
+
+def test_detection_mask_covers_dropped_classes_and_their_rim(class_table):
+    labels = np.full((120, 160), ROAD, dtype=np.uint8)
+    labels[60:90, 20:60] = CAR
+    labels[:30] = SKY
+    gate = SemanticGate(SemanticGateConfig(window_px=2), class_table)
+    mask = gate.detection_mask(labels)
+    assert mask.dtype == bool and mask.shape == labels.shape
+    assert mask[75, 40] and mask[10, 80]  # car, sky
+    assert mask[75, 61] and not mask[75, 63]  # the car's rim, 2 px wide, then road
+    assert not mask[45, 100]  # road
+    assert gate.detection_mask(None) is None
+    assert SemanticGate(SemanticGateConfig(class_policy=False), class_table).detection_mask(labels) is None
+    assert SemanticGate(SemanticGateConfig(policy_guides_detection=False),
+                        class_table).detection_mask(labels) is None
+
+
+def test_tracker_replenishes_off_the_dropped_classes(class_table, pal_camera, scenes):
+    """With the policy's mask, a replenishment puts no newborn on a car."""
+    image = scenes.masked(scenes.make_texture(seed=7), pal_camera)
+    labels = np.full(image.shape[:2], ROAD, dtype=np.uint8)
+    labels[:, :160] = CAR
+    gate = SemanticGate(SemanticGateConfig(), class_table)
+    tracker = FeatureTracker(pal_camera, DetectorConfig(max_features=150, min_distance_px=6), TrackerConfig())
+    tracks = tracker.track(image, avoid=gate.detection_mask(labels))
+    assert len(tracks) > 40
+    assert np.all(tracks.pixels[:, 0] >= 160 + 2 - 0.5)
