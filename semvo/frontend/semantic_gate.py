@@ -59,10 +59,12 @@ class SemanticGateConfig:
     policy_mode: PolicyMode = PolicyMode.LABEL
     """LABEL: drop by the reference class; WINDOW: drop if any class of the reference set is
     dropped (stricter at object silhouettes, but also drops e.g. rooflines against the sky)."""
-    policy_guides_detection: bool = True
-    """With the class policy on, new corners are not detected on the dropped classes (nor within
-    `window_px` of them): they would only be dropped, and their share of the feature budget
-    goes to the classes that are kept."""
+    policy_guides_detection: bool = False
+    """With the class policy on, new corners are not detected where the policy would drop them
+    at once (on the dropped classes; in WINDOW mode also within `window_px` of them), so their
+    share of the feature budget goes to the classes that are kept. Off by default: on the
+    simulated campus-dynamic runs it changed ATE and velocity error only within their
+    run-to-run spread."""
 
     def __post_init__(self):
         if self.window_px < 0:
@@ -183,14 +185,15 @@ class SemanticGate:
         return self._verdict(tracks)
 
     def detection_mask(self, labels_annular: np.ndarray | None) -> np.ndarray | None:
-        """bool [H, W], where new corners should not be detected: pixels of the classes the
-        policy drops, dilated by `window_px` (a corner on an object's silhouette moves with it).
-        None when there are no labels, the policy is off, or `policy_guides_detection` is off."""
+        """bool [H, W], where the policy would drop a corner born there: pixels of the dropped
+        classes (LABEL mode: a newborn's reference is its own pixel's class), and in WINDOW mode
+        every pixel within `window_px` of them. None when there are no labels, the policy is
+        off, or `policy_guides_detection` is off."""
         cfg = self.config
         if labels_annular is None or not cfg.class_policy or not cfg.policy_guides_detection:
             return None
         dropped = self._drop_label[np.asarray(labels_annular)].view(np.uint8)
-        if cfg.window_px > 0:
+        if cfg.policy_mode is PolicyMode.WINDOW and cfg.window_px > 0:
             side = 2 * cfg.window_px + 1
             dropped = cv2.dilate(dropped, np.ones((side, side), np.uint8))
         return dropped.view(bool)

@@ -58,6 +58,14 @@ class TrackerConfig:
     replenish_fraction: float = 0.7
     """`track` detects new features when fewer than this fraction of the detector's max_features
     survive."""
+    derotate_min_deg: float = 4.0
+    """Cameras with an image centre (PAL): the image rotation about the centre between frames
+    (the camera's rotation about its axis, e.g. a fast yaw) is measured by phase correlation of
+    polar images; from this many degrees on, KLT starts from the previous image rotated into
+    place, since its windows follow translation but not rotation. Below it KLT copes alone, and
+    a tilt that shifts the image can fake a rotation of a degree or two. 0 turns it off."""
+    derotate_min_response: float = 0.08
+    """Phase-correlation peak (0..1) the rotation estimate needs to be used."""
 
     def __post_init__(self):
         if self.window_px < 3 or self.window_px % 2 == 0:
@@ -70,6 +78,38 @@ class TrackerConfig:
             raise ValueError("need min_ncc in [-1, 1] and ncc_window_px an odd number >= 3")
         if not 0 <= self.replenish_fraction <= 1:
             raise ValueError(f"replenish_fraction must be in [0, 1], got {self.replenish_fraction}")
+        if self.derotate_min_deg < 0 or not 0 <= self.derotate_min_response <= 1:
+            raise ValueError("need derotate_min_deg >= 0 and derotate_min_response in [0, 1]")
+
+
+class ImageRotation:
+    """The rotation of an annular image about its centre between two frames, in degrees: the
+    vertical shift that best aligns their polar images (rows = azimuth), by phase correlation.
+
+    Positive angles follow cv2.getRotationMatrix2D (counter-clockwise on screen):
+    `cv2.warpAffine(previous, cv2.getRotationMatrix2D(centre, angle, 1), ...)` looks like the
+    current frame.
+    """
+
+    ANGLE_BINS = 720  # 0.5 deg rows; the peak is interpolated to a fraction of a row
+    RADIAL_BINS = 64
+
+    def __init__(self, centre: tuple[float, float], r_min: float, r_max: float):
+        self.centre = (float(centre[0]), float(centre[1]))
+        self.r_max = float(r_max)
+        # columns strictly inside the annulus (the rim mixes in the surround)
+        self._columns = slice(int(np.ceil(r_min / r_max * self.RADIAL_BINS)) + 2, self.RADIAL_BINS - 2)
+
+    def polar(self, grey: np.ndarray) -> np.ndarray:
+        """float32 [ANGLE_BINS, K] polar image of the annulus of `grey` (uint8 [H, W])."""
+        polar = cv2.warpPolar(grey, (self.RADIAL_BINS, self.ANGLE_BINS), self.centre, self.r_max,
+                              cv2.WARP_POLAR_LINEAR | cv2.INTER_AREA)
+        return np.ascontiguousarray(polar[:, self._columns], dtype=np.float32)
+
+    def between(self, polar_previous: np.ndarray, polar_current: np.ndarray) -> tuple[float, float]:
+        """(angle in degrees, phase-correlation peak 0..1) from the previous to the current frame."""
+        (_, shift_rows), response = cv2.phaseCorrelate(polar_previous, polar_current)
+        return -shift_rows * 360.0 / self.ANGLE_BINS, float(response)
 
 
 class FeatureTracker:
@@ -107,6 +147,13 @@ class FeatureTracker:
         self._patch_data = np.zeros((0, self.config.ncc_window_px, self.config.ncc_window_px), np.float32)
         self.lost_ids = np.zeros(0, dtype=np.int64)
         """int64 ids of the tracks lost in the latest `track` call."""
+        self.rotation_deg = 0.0
+        """The image rotation measured in the latest `track` call (0 if not measured)."""
+        self._rotation = None
+        centre, annulus = getattr(camera, "annulus_center", None), getattr(camera, "annulus", None)
+        if centre is not None and annulus is not None and self.config.derotate_min_deg > 0:
+            self._rotation = ImageRotation(centre, annulus[0], annulus[1])
+        self._polar: np.ndarray | None = None
 
     @property
     def tracks(self) -> Tracks:
@@ -129,12 +176,18 @@ class FeatureTracker:
         grey = self._grey_image(image)
         frame = self._tracks.frame + 1
         first = self._grey is None
+        polar = self._rotation.polar(grey) if self._rotation is not None else None
+        self.rotation_deg = 0.0
         if first:
             self._tracks = Tracks.empty(frame)
             self.lost_ids = np.zeros(0, dtype=np.int64)
         else:
+            if polar is not None and self._polar is not None:
+                angle, response = self._rotation.between(self._polar, polar)
+                if response >= self.config.derotate_min_response:
+                    self.rotation_deg = angle
             self._tracks = self._advance(self._grey, grey, predicted_pixels, frame)
-        self._grey = grey
+        self._grey, self._polar = grey, polar
         if first or self.needs_replenish():
             self.replenish(avoid=avoid)
         return self._tracks
@@ -195,14 +248,21 @@ class FeatureTracker:
             self.lost_ids = np.zeros(0, dtype=np.int64)
             return Tracks.empty(frame)
         offset, roi = self._offset, self._roi
-        p0 = (old.pixels - offset).reshape(-1, 1, 2)
+        start, derotated = old.pixels, abs(self.rotation_deg) >= self.config.derotate_min_deg > 0
+        if derotated:
+            # Track from the previous image turned into place: same content, windows aligned.
+            turn = cv2.getRotationMatrix2D(self._rotation.centre, self.rotation_deg, 1.0)
+            prev_grey = cv2.warpAffine(prev_grey, turn, (prev_grey.shape[1], prev_grey.shape[0]),
+                                       flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            start = (old.pixels.astype(np.float64) @ turn[:, :2].T + turn[:, 2]).astype(np.float32)
+        p0 = (start - offset).reshape(-1, 1, 2)
         prev_roi, cur_roi = prev_grey[roi], grey[roi]
         flags, guess, back_guess = 0, None, None
         if predicted is not None:
             predicted = np.asarray(predicted, dtype=np.float32).reshape(-1, 2)
             if len(predicted) != len(old):
                 raise ValueError(f"predicted_pixels has {len(predicted)} rows for {len(old)} tracks")
-            guess = (np.where(np.isfinite(predicted), predicted, old.pixels) - offset).reshape(-1, 1, 2)
+            guess = (np.where(np.isfinite(predicted), predicted, start) - offset).reshape(-1, 1, 2)
             flags = cv2.OPTFLOW_USE_INITIAL_FLOW
         p1, status, _ = cv2.calcOpticalFlowPyrLK(prev_roi, cur_roi, p0, guess, flags=flags, **self._lk)
         if guess is not None:
@@ -213,10 +273,10 @@ class FeatureTracker:
                                                    **self._lk)
         p1, pb = p1.reshape(-1, 2) + offset, pb.reshape(-1, 2) + offset
         ok = (status.ravel() == 1) & (status_b.ravel() == 1) & np.all(np.isfinite(p1), axis=1)
-        ok &= np.linalg.norm(pb - old.pixels, axis=1) <= self.config.fb_threshold_px
+        ok &= np.linalg.norm(pb - start, axis=1) <= self.config.fb_threshold_px
         ok &= self._inside(p1, ok)
         if self.config.min_ncc > 0:
-            self._appearance_check(prev_grey, grey, old, p1, ok)
+            self._appearance_check(prev_grey, start, grey, old, p1, ok, use_cache=not derotated)
         self.lost_ids = old.ids[~ok]
         tracks = old.select(ok)
         tracks.frame = frame
@@ -225,18 +285,21 @@ class FeatureTracker:
         tracks.age = tracks.age + 1
         return tracks
 
-    def _appearance_check(self, prev_grey: np.ndarray, grey: np.ndarray, old: Tracks,
-                          p1: np.ndarray, ok: np.ndarray) -> None:
-        """Clear `ok` where the patches at the old and new pixels do not correlate. The new
-        patches of the survivors are kept (by track id) as the next frame's old patches."""
+    def _appearance_check(self, prev_grey: np.ndarray, prev_pixels: np.ndarray, grey: np.ndarray,
+                          old: Tracks, p1: np.ndarray, ok: np.ndarray, use_cache: bool = True) -> None:
+        """Clear `ok` where the patches at the old pixels (`prev_pixels` [N, 2] in `prev_grey`)
+        and the new ones do not correlate. The new patches of the survivors are kept (by track
+        id) as the next frame's old patches; `use_cache=False` (a derotated previous image, whose
+        patches differ from the cached ones) samples them all again."""
         idx = np.flatnonzero(ok)
         half = self.config.ncc_window_px // 2
         ids = old.ids[idx]
         before = np.empty((len(idx), 2 * half + 1, 2 * half + 1), dtype=np.float32)
         slot = np.minimum(np.searchsorted(self._patch_ids, ids), max(len(self._patch_ids) - 1, 0))
         cached = (self._patch_ids[slot] == ids) if len(self._patch_ids) else np.zeros(len(ids), bool)
+        cached &= use_cache
         before[cached] = self._patch_data[slot[cached]]
-        before[~cached] = sample_patches(prev_grey, old.pixels[idx[~cached]], half)
+        before[~cached] = sample_patches(prev_grey, prev_pixels[idx[~cached]], half)
         after = sample_patches(grey, p1[idx], half)
         good = patch_ncc(before, after) >= self.config.min_ncc
         ok[idx[~good]] = False

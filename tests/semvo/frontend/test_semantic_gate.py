@@ -222,20 +222,27 @@ def test_gate_state_lives_in_the_tracker(pal_camera, scenes, class_table):
     assert np.all(tracks.ref_label[moved_car] == CAR)
 
 
-def test_detection_mask_covers_dropped_classes_and_their_rim(class_table):
+def test_detection_mask_is_where_the_policy_would_drop_a_newborn(class_table):
     labels = np.full((120, 160), ROAD, dtype=np.uint8)
     labels[60:90, 20:60] = CAR
     labels[:30] = SKY
-    gate = SemanticGate(SemanticGateConfig(window_px=2), class_table)
+    gate = SemanticGate(SemanticGateConfig(window_px=2, policy_guides_detection=True), class_table)
     mask = gate.detection_mask(labels)
     assert mask.dtype == bool and mask.shape == labels.shape
     assert mask[75, 40] and mask[10, 80]  # car, sky
-    assert mask[75, 61] and not mask[75, 63]  # the car's rim, 2 px wide, then road
-    assert not mask[45, 100]  # road
+    assert not mask[75, 60] and not mask[45, 100]  # road next to the car, road
+    pixels = np.argwhere(np.ones_like(labels, bool))[::37, ::-1].astype(np.float32)
+    verdict = gate.update(start(pixels), labels)
+    rows, cols = pixels[:, 1].astype(int), pixels[:, 0].astype(int)
+    np.testing.assert_array_equal(mask[rows, cols], verdict.dropped_by_policy)
+    window = SemanticGate(SemanticGateConfig(window_px=2, policy_mode="window", policy_guides_detection=True),
+                          class_table)
+    rim = window.detection_mask(labels)
+    assert rim[75, 61] and not rim[75, 63]  # WINDOW mode: also the car's rim, 2 px wide
     assert gate.detection_mask(None) is None
-    assert SemanticGate(SemanticGateConfig(class_policy=False), class_table).detection_mask(labels) is None
-    assert SemanticGate(SemanticGateConfig(policy_guides_detection=False),
-                        class_table).detection_mask(labels) is None
+    policy_off = SemanticGateConfig(class_policy=False, policy_guides_detection=True)
+    assert SemanticGate(policy_off, class_table).detection_mask(labels) is None
+    assert SemanticGate(SemanticGateConfig(), class_table).detection_mask(labels) is None  # off by default
 
 
 def test_tracker_replenishes_off_the_dropped_classes(class_table, pal_camera, scenes):
@@ -243,8 +250,8 @@ def test_tracker_replenishes_off_the_dropped_classes(class_table, pal_camera, sc
     image = scenes.masked(scenes.make_texture(seed=7), pal_camera)
     labels = np.full(image.shape[:2], ROAD, dtype=np.uint8)
     labels[:, :160] = CAR
-    gate = SemanticGate(SemanticGateConfig(), class_table)
+    gate = SemanticGate(SemanticGateConfig(policy_guides_detection=True), class_table)
     tracker = FeatureTracker(pal_camera, DetectorConfig(max_features=150, min_distance_px=6), TrackerConfig())
     tracks = tracker.track(image, avoid=gate.detection_mask(labels))
     assert len(tracks) > 40
-    assert np.all(tracks.pixels[:, 0] >= 160 + 2 - 0.5)
+    assert np.all(tracks.pixels[:, 0] >= 160 - 0.5)

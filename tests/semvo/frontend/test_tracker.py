@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from semvo.frontend import DetectorConfig, FeatureTracker, TrackerConfig
+from semvo.frontend.tracker import ImageRotation
 
 DETECTOR = DetectorConfig(max_features=150, min_distance_px=6)
 CONFIG = TrackerConfig()
@@ -114,7 +115,7 @@ def test_explicit_replenish_and_remove(pal_camera, scenes):
 
 def test_motion_prediction_rescues_a_fast_rotation(pal_camera, scenes):
     angle = 10.0
-    config = TrackerConfig(pyramid_levels=1, replenish_fraction=0.0)
+    config = TrackerConfig(pyramid_levels=1, replenish_fraction=0.0, derotate_min_deg=0.0)
     texture = scenes.make_texture(seed=4)
     plain = FeatureTracker(pal_camera, DETECTOR, config)
     guided = FeatureTracker(pal_camera, DETECTOR, config)
@@ -186,3 +187,34 @@ def test_pinhole_tracking(pinhole_camera, scenes):
 def test_tracker_config_rejects_bad_values(bad):
     with pytest.raises(ValueError):
         TrackerConfig(**bad)
+
+
+@pytest.mark.parametrize("angle_deg", [-14.0, -3.0, 0.0, 5.5, 12.0])
+def test_image_rotation_is_measured_about_the_centre(pal_camera, scenes, angle_deg):
+    texture = scenes.make_texture(seed=8)
+    rotation = ImageRotation(pal_camera.annulus_center, *pal_camera.annulus)
+    before = rotation.polar(scenes.masked(scenes.warp(texture)[0], pal_camera))
+    after = rotation.polar(scenes.masked(scenes.warp(texture, angle_deg)[0], pal_camera))
+    measured, response = rotation.between(before, after)
+    # scenes.warp turns towards +y from +x: clockwise on screen, the opposite of cv2's sign
+    assert measured == pytest.approx(-angle_deg, abs=0.3)
+    assert response > 0.3
+
+
+def test_a_fast_yaw_is_tracked_by_derotating(pal_camera, scenes):
+    """12 deg about the axis between two frames: KLT's windows do not rotate, so on its own it
+    lands half a pixel off; from the derotated previous image it is exact."""
+    tracker, first, tracks, matrix = two_frames(pal_camera, scenes, angle_deg=12.0, seed=9)
+    errors = errors_against_truth(tracks, matrix, scenes)
+    assert tracker.rotation_deg == pytest.approx(-12.0, abs=0.3)
+    assert len(errors) >= 0.95 * len(first)
+    assert np.median(errors) < 0.02
+    plain = TrackerConfig(derotate_min_deg=0.0)
+    tracker, _, plain_tracks, _ = two_frames(pal_camera, scenes, angle_deg=12.0, config=plain, seed=9)
+    assert tracker.rotation_deg == 0.0
+    assert np.median(errors_against_truth(plain_tracks, matrix, scenes)) > 0.2
+
+
+def test_a_small_rotation_or_a_shift_is_left_to_klt(pal_camera, scenes):
+    tracker, *_ = two_frames(pal_camera, scenes, shift=(4.3, 2.1))
+    assert abs(tracker.rotation_deg) < TrackerConfig().derotate_min_deg
