@@ -91,7 +91,7 @@ class ImageRotation:
     current frame.
     """
 
-    ANGLE_BINS = 720  # 0.5 deg rows; the peak is interpolated to a fraction of a row
+    ANGLE_BINS = 360  # 1 deg rows; the peak is interpolated to a small fraction of a row
     RADIAL_BINS = 64
 
     def __init__(self, centre: tuple[float, float], r_min: float, r_max: float):
