@@ -7,6 +7,11 @@ returns within `fb_threshold_px`, the new pixel lies inside the (eroded) valid m
 still correlates with the previous one (`min_ncc`). When fewer than `replenish_fraction` of
 `max_features` survive, new corners are detected (see `detector`).
 
+A PAL's yaw turns the whole annular image about its centre, and KLT's windows follow
+translation, not rotation: for cameras with an image centre the rotation between frames is
+measured first (`ImageRotation`, phase correlation of polar images, ~0.3 ms), and from
+`derotate_min_deg` on KLT tracks from the previous image turned into place.
+
     tracker = FeatureTracker(camera, DetectorConfig(), TrackerConfig())
     for image in images:
         tracks = tracker.track(image)           # first call detects
