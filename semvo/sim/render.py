@@ -125,7 +125,6 @@ class Renderer:
         self.lighting = lighting if lighting is not None else Lighting()
         self.noise_std, self.blur_sigma = float(noise_std), float(blur_sigma)
         mask = camera.valid_mask()
-        self._valid = mask
         self._valid_rgb = np.repeat(mask[:, :, None], 3, axis=2).astype(np.uint8)
         self._pixel_index = np.flatnonzero(mask)
         grid = camera.bearing_grid()

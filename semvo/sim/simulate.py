@@ -15,13 +15,14 @@ import numpy as np
 
 from semvo.camera import Camera, OCamCamera, Panorama, PinholeCamera, load_calibration
 from semvo.errors import SemvoError
+from semvo.io import write_labels
 from semvo.sim.motion import CameraMotion, forward_view_pose
 from semvo.sim.render import Renderer, RenderOutput
 from semvo.sim.scenarios import Scenario
 from semvo.sim.textures import build_atlas
 from semvo.sim.traffic import spawn_agents
 from semvo.sim.world import generate_world
-from semvo.sim.writer import JPEG_QUALITY, SequenceWriter, write_frame_files, write_label_map, write_rgb
+from semvo.sim.writer import JPEG_QUALITY, SequenceWriter, write_frame_files, write_rgb
 
 CALIB_DIR = Path(__file__).resolve().parents[2] / "sequences" / "calib"
 BASE_CALIBRATION = "semvo_pal_1280x960.yaml"
@@ -136,7 +137,7 @@ class FrameJob:
             view = sim.render_frame(self.view_renderer, index, pose)
             folder = s.out_dir / "pinhole_views"
             write_rgb(folder / "images" / f"{number:06d}.png", view.image)
-            write_label_map(folder / "labels" / f"{number:06d}.png", view.labels)
+            write_labels(folder / "labels" / f"{number:06d}.png", view.labels)
         return t, T_world_cam
 
 

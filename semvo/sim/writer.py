@@ -16,17 +16,11 @@ import yaml
 
 from semvo.camera import Camera, Panorama, save_calibration
 from semvo.classes import ClassTable
+from semvo.io.images import write_depth, write_labels
 from semvo.io.trajectory import format_tum_line
 
 JPEG_QUALITY = 95
 PNG_COMPRESSION = 1  # images: fastest
-# Label and depth maps: zlib level 1 after PNG's "up" filter (each row minus the one above). On
-# 1280x960 frames this is as small as level 6 with adaptive filters for labels (27 kB, 4x
-# quicker) and smaller than level 1 with adaptive filters for depth (440 vs 480 kB, 2x quicker);
-# run-length matching suits the long runs of equal labels.
-LABEL_PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP,
-                    cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE]
-DEPTH_PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
 FRAME_FOLDERS = ("images", "semantics", "depth", "panoramas", "panorama_labels")
 
 
@@ -39,29 +33,6 @@ def write_rgb(path: Path, image: np.ndarray, jpeg_quality: int = JPEG_QUALITY) -
         raise OSError(f"{path}: cannot write the image")
 
 
-def write_label_map(path: Path, labels: np.ndarray) -> None:
-    """A uint8 [H, W] label map as a compact single-channel PNG (semvo.io.read_labels reads it)."""
-    if labels.dtype != np.uint8 or labels.ndim != 2:
-        raise ValueError("labels must be a uint8 [H, W] array")
-    if not cv2.imwrite(str(path), labels, LABEL_PNG_PARAMS):
-        raise OSError(f"{path}: cannot write the label map")
-
-
-def depth_to_millimetres(depth_m: np.ndarray) -> np.ndarray:
-    """uint16 [H, W] millimetres of range [H, W] in metres, as semvo.io.write_depth stores it
-    (0 = none: NaN, inf or beyond 65.535 m), in float32 (4x quicker than the float64 original)."""
-    millimetres = np.rint(np.asarray(depth_m, np.float32) * np.float32(1000.0))
-    unusable = ~((millimetres >= 0) & (millimetres <= 65535))  # NaN compares false
-    millimetres[unusable] = 0
-    return millimetres.astype(np.uint16)
-
-
-def write_depth_map(path: Path, depth_m: np.ndarray) -> None:
-    """Range along the ray, metres [H, W], as a uint16 millimetre PNG (semvo.io.read_depth)."""
-    if not cv2.imwrite(str(path), depth_to_millimetres(depth_m), DEPTH_PNG_PARAMS):
-        raise OSError(f"{path}: cannot write the depth map")
-
-
 def frame_stem(index: int) -> str:
     return f"{index:06d}"
 
@@ -72,12 +43,12 @@ def write_frame_files(out_dir: Path, index: int, image: np.ndarray, labels: np.n
     """Frame `index`'s image, annular labels, depth (if given) and panoramas (if `panorama`)."""
     stem = frame_stem(index)
     write_rgb(out_dir / "images" / f"{stem}.{image_format}", image, jpeg_quality)
-    write_label_map(out_dir / "semantics" / f"{stem}.png", labels)
+    write_labels(out_dir / "semantics" / f"{stem}.png", labels)
     if depth_m is not None:
-        write_depth_map(out_dir / "depth" / f"{stem}.png", depth_m)
+        write_depth(out_dir / "depth" / f"{stem}.png", depth_m)
     if panorama is not None:
         write_rgb(out_dir / "panoramas" / f"{stem}.png", panorama.unfold(image))
-        write_label_map(out_dir / "panorama_labels" / f"{stem}.png", panorama.unfold_labels(labels))
+        write_labels(out_dir / "panorama_labels" / f"{stem}.png", panorama.unfold_labels(labels))
 
 
 class SequenceWriter:

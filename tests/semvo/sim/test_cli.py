@@ -85,18 +85,3 @@ def test_an_interrupted_run_keeps_a_valid_prefix(tmp_path):
     sequence = Sequence(tmp_path / "run")
     assert len(sequence) == 2 and sequence.has_depth
     assert np.allclose(sequence.read_depth(1)[camera.valid_mask()], 2.0)
-
-
-def test_depth_maps_are_stored_as_semvo_io_stores_them(tmp_path):
-    from semvo.io import read_depth, write_depth
-    from semvo.sim.writer import write_depth_map
-
-    rng = np.random.default_rng(0)
-    depth = rng.uniform(0.0, 80.0, (50, 60)).astype(np.float32)
-    depth[rng.random((50, 60)) < 0.1] = np.nan
-    depth[0, :4] = [np.inf, 65.5354, 65.5356, 0.0004]
-    write_depth(tmp_path / "reference.png", depth)
-    write_depth_map(tmp_path / "fast.png", depth)
-    reference, fast = read_depth(tmp_path / "reference.png"), read_depth(tmp_path / "fast.png")
-    assert np.array_equal(np.isnan(reference), np.isnan(fast))
-    assert np.allclose(np.nan_to_num(reference), np.nan_to_num(fast), atol=1e-3)
