@@ -83,6 +83,13 @@ class KeyframeConfig:
     still become landmarks. With a healthy map, short-baseline points would only add noise."""
     window_size: int = 6
     """Keyframes in the sliding-window bundle adjustment."""
+    anchor_keyframes: int = 8
+    """Keyframes just before the window that join its bundle adjustment held fixed, with their
+    observations of the window's landmarks: they tie the window's scale to the map's longer
+    history. 0 fixes only the window's own oldest keyframes, whose single baseline then carries
+    the scale from window to window (about 4x the ATE on simulated robot runs)."""
+    fixed_window_keyframes: int = 1
+    """Oldest window keyframes held fixed as well (at least two keyframes are: the gauge)."""
     pose_graph_sigma_rot_deg: float = 0.1
     """Rotation sigma of the pose graph's keyframe-to-keyframe edges, degrees."""
     pose_graph_sigma_trans: float = 0.01

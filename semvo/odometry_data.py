@@ -13,7 +13,7 @@ import numpy as np
 
 from semvo.backend import PoseGraph
 from semvo.geometry import invert_transform
-from semvo.pose_math import Sim3
+from semvo.pose_math import Sim3, blend_poses
 
 
 @dataclass
@@ -83,6 +83,10 @@ class Keyframe:
     T_seg_cam: np.ndarray
     observations: dict[int, np.ndarray]
     """track id -> unit bearing (camera frame) of the tracks usable at this keyframe."""
+    T_kf_previous_tracked: np.ndarray | None = None
+    """The previous keyframe's pose in this keyframe's frame as tracked, before this keyframe's
+    first bundle adjustment (so consistent with the frames tracked in between); None for a
+    segment's initial keyframes."""
 
 
 @dataclass
@@ -98,6 +102,35 @@ class Segment:
     pose_graph: PoseGraph = field(default_factory=PoseGraph)
     final_keyframes: int = 0
     """Keyframes that left the window: their poses are final and in the pose graph."""
+
+
+def frame_poses(
+    segment: Segment, keyframe_poses_seg: dict[int, np.ndarray]
+) -> list[tuple[int, float, np.ndarray]]:
+    """(frame index, t, T_seg_cam) of the segment's tracked frames, given its keyframe poses.
+
+    A frame was tracked against the map of its keyframe a; the next keyframe b was tracked
+    against the same map. Bundle adjustment corrects a and b differently, so attaching the frame
+    to a alone would put the whole difference into the step from the frame before b to b (3x
+    the velocity error of other steps on simulated runs). The frame's pose is therefore blended,
+    by time, between its pose attached to a and its pose attached to b through b's tracked pose
+    relative to a. Frames after the newest keyframe stay attached to it.
+    """
+    keyframes = segment.keyframes
+    by_id = {kf.kf_id: kf for kf in keyframes}
+    next_of = {kf.kf_id: nxt for kf, nxt in zip(keyframes, keyframes[1:], strict=False)}
+    poses = []
+    for frame_index, t, kf_id, T_kf_cam in segment.frames:
+        T_seg_cam = keyframe_poses_seg[kf_id] @ T_kf_cam
+        following = next_of.get(kf_id)
+        if following is not None and following.T_kf_previous_tracked is not None:
+            start = by_id[kf_id].t
+            weight = (t - start) / (following.t - start) if following.t > start else 0.0
+            if 0.0 < weight < 1.0:
+                T_seg_following = keyframe_poses_seg[following.kf_id] @ following.T_kf_previous_tracked
+                T_seg_cam = blend_poses(T_seg_cam, T_seg_following @ T_kf_cam, weight)
+        poses.append((frame_index, t, T_seg_cam))
+    return poses
 
 
 def keyframe_poses(segment: Segment) -> dict[int, np.ndarray]:

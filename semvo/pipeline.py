@@ -3,8 +3,10 @@
 PALVO-style: KLT tracks on the raw image -> bearings -> semantic gate -> two-view initialisation
 (essential matrix on the sphere) -> frame-to-map absolute pose (P3P RANSAC with a motion prior,
 then refinement) -> keyframes with triangulated landmarks -> gtsam sliding-window bundle
-adjustment on bearings -> a pose graph over all keyframes. A tracking failure starts a new
-segment, attached to the last good pose with its scale matched to the speed before the loss.
+adjustment on bearings, anchored by fixed older keyframes that see the window's landmarks -> a
+pose graph over all keyframes; frames between two keyframes take both keyframes' corrections,
+blended by time. A tracking failure starts a new segment, attached to the last good pose with
+its scale matched to the speed before the loss.
 
 Frames: each segment has its own frame `seg` (its first keyframe at the origin, first baseline
 of length 1); `Segment.sim3_world_seg` maps it into the run's world frame.
@@ -23,7 +25,7 @@ import numpy as np
 from semvo.backend import WindowProblem, optimize_window
 from semvo.camera import Camera
 from semvo.classes import ClassTable
-from semvo.config import OdometryConfig
+from semvo.config import KeyframeConfig, OdometryConfig
 from semvo.frontend import DetectorConfig, FeatureTracker, SemanticGate
 from semvo.geometry import (
     RansacOptions,
@@ -41,6 +43,7 @@ from semvo.odometry_data import (
     Segment,
     TrackState,
     as_result,
+    frame_poses,
     keyframe_poses,
 )
 from semvo.pose_math import Sim3, angle_between_deg, extrapolate_pose, pixel_angle_deg
@@ -375,6 +378,7 @@ class Odometry:
             return False
         self._triangulate_new(segment, ids, bearings, T_seg_cam)
         keyframe = self._add_keyframe(segment, frame.index, frame.t, T_seg_cam, ids, bearings)
+        keyframe.T_kf_previous_tracked = invert_transform(T_seg_cam) @ last.T_seg_cam
         # The frame itself is now the keyframe: re-attach it with an identity offset.
         segment.frames[-1] = (frame.index, frame.t, keyframe.kf_id, np.eye(4))
         self._optimise_window(segment)
@@ -438,27 +442,14 @@ class Odometry:
                     segment.points_seg[int(ids[i])] = point
 
     def _optimise_window(self, segment: Segment) -> None:
-        window = segment.keyframes[-self.config.keyframes.window_size :]
-        fixed = {kf.kf_id for kf in window[:2]}
-        observations = [
-            (kf.kf_id, track_id, bearing)
-            for kf in window
-            for track_id, bearing in kf.observations.items()
-            if track_id in segment.points_seg
-        ]
-        landmark_ids = {track_id for _, track_id, _ in observations}
-        problem = WindowProblem(
-            poses_T_world_cam={kf.kf_id: kf.T_seg_cam for kf in window},
-            fixed_keyframes=fixed,
-            points_world={i: segment.points_seg[i] for i in landmark_ids},
-            observations=observations,
-        )
+        problem, anchors, window = window_problem(segment, self.config.keyframes)
+        observations = problem.observations
         result = optimize_window(problem, self.config.window)
         if result.ok:
             for kf in window:
                 kf.T_seg_cam = result.poses_T_world_cam[kf.kf_id]
             segment.points_seg.update(result.points_world)
-            by_id = {kf.kf_id: kf for kf in window}
+            by_id = {kf.kf_id: kf for kf in (*anchors, *window)}
             for (kf_id, track_id, _), outlier in zip(observations, result.outlier_observations, strict=True):
                 if outlier:
                     by_id[kf_id].observations.pop(track_id, None)
@@ -486,9 +477,49 @@ class Odometry:
             sim3 = segment.sim3_world_seg
             for kf in segment.keyframes:
                 keyframes.append((kf.frame_index, kf.t, sim3.apply_pose(optimised[kf.kf_id])))
-            for frame_index, t, kf_id, T_kf_cam in segment.frames:
-                frames.append((frame_index, t, sim3.apply_pose(optimised[kf_id] @ T_kf_cam)))
+            for frame_index, t, T_seg_cam in frame_poses(segment, optimised):
+                frames.append((frame_index, t, sim3.apply_pose(T_seg_cam)))
         return as_result(frames, keyframes)
+
+
+def window_problem(
+    segment: Segment, config: KeyframeConfig
+) -> tuple[WindowProblem, list[Keyframe], list[Keyframe]]:
+    """The bundle adjustment of the segment's newest `window_size` keyframes.
+
+    Its observations: the window keyframes' bearings of mapped landmarks, and the bearings of
+    the same landmarks from the `anchor_keyframes` keyframes just before the window. Anchors
+    are final (already in the pose graph) and held fixed, with the window's oldest
+    `fixed_window_keyframes`; at least two keyframes are always fixed (the gauge). Anchors tie
+    the window's scale to the map's longer history through the landmarks they share, instead
+    of the one baseline between two fixed window keyframes.
+
+    Returns (problem, anchors, window), poses in the segment frame.
+    """
+    window = segment.keyframes[-config.window_size :]
+    start = len(segment.keyframes) - len(window)
+    anchors = segment.keyframes[max(0, start - config.anchor_keyframes) : start]
+    held_in_window = max(config.fixed_window_keyframes, 2 - len(anchors))
+    observations = [
+        (kf.kf_id, track_id, bearing)
+        for kf in window
+        for track_id, bearing in kf.observations.items()
+        if track_id in segment.points_seg
+    ]
+    landmark_ids = {track_id for _, track_id, _ in observations}
+    observations += [
+        (kf.kf_id, track_id, bearing)
+        for kf in anchors
+        for track_id, bearing in kf.observations.items()
+        if track_id in landmark_ids
+    ]
+    problem = WindowProblem(
+        poses_T_world_cam={kf.kf_id: kf.T_seg_cam for kf in (*anchors, *window)},
+        fixed_keyframes={kf.kf_id for kf in (*anchors, *window[:held_in_window])},
+        points_world={i: segment.points_seg[i] for i in landmark_ids},
+        observations=observations,
+    )
+    return problem, anchors, window
 
 
 REFERENCE_PIXELS = 1280 * 960
@@ -506,4 +537,12 @@ def scaled_detector(config: OdometryConfig, camera: Camera) -> DetectorConfig:
     )
 
 
-__all__ = ["FrameInfo", "FrameStats", "Odometry", "OdometryResult", "TrackState", "scaled_detector"]
+__all__ = [
+    "FrameInfo",
+    "FrameStats",
+    "Odometry",
+    "OdometryResult",
+    "TrackState",
+    "scaled_detector",
+    "window_problem",
+]

@@ -54,6 +54,15 @@ def extrapolate_pose(history: list[tuple[float, np.ndarray]], t: float) -> np.nd
     return T1 @ step
 
 
+def blend_poses(T_a: np.ndarray, T_b: np.ndarray, weight: float) -> np.ndarray:
+    """Pose between two 4x4 poses of one frame: rotation along the geodesic from T_a to T_b,
+    translation linear; weight 0 gives T_a, 1 gives T_b."""
+    blended = np.eye(4)
+    blended[:3, :3] = T_a[:3, :3] @ so3_exp(weight * so3_log(T_a[:3, :3].T @ T_b[:3, :3]))
+    blended[:3, 3] = (1.0 - weight) * T_a[:3, 3] + weight * T_b[:3, 3]
+    return blended
+
+
 def pixel_angle_deg(camera: Camera) -> float:
     """Median angle (deg) between the bearings of horizontally adjacent valid pixels."""
     if "pixel_angle_deg" not in camera._cache:

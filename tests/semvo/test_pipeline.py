@@ -6,9 +6,13 @@ import numpy as np
 import pytest
 from sequence_factory import texture_panorama
 
-from semvo.config import make_config
+from semvo.backend import WindowConfig, optimize_window
+from semvo.config import KeyframeConfig, make_config
+from semvo.geometry import so3_exp, so3_log
 from semvo.io import Sequence
-from semvo.pipeline import Odometry
+from semvo.odometry_data import Keyframe, Segment, frame_poses
+from semvo.pipeline import Odometry, window_problem
+from semvo.pose_math import Sim3, blend_poses
 from semvo.sim.cylinder import write_cylinder_sequence
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -59,3 +63,94 @@ def test_odometry_is_deterministic(cylinder_sequence):
     first, _ = run(sequence, make_config())
     second, _ = run(sequence, make_config())
     assert np.array_equal(first.poses_T_world_cam, second.poses_T_world_cam)
+
+
+def _straight_run_segment(rng, keyframes: int, step_m: float = 0.3) -> tuple[Segment, np.ndarray]:
+    """A segment of keyframes along +x (exact poses) seeing 150 landmarks; also the true points."""
+    points = np.column_stack(
+        [rng.uniform(-4, 8, 150), rng.uniform(-6, 6, 150), rng.uniform(-2, 3, 150)]
+    )
+    segment = Segment(0, Sim3.identity())
+    for k in range(keyframes):
+        T_seg_cam = np.eye(4)
+        T_seg_cam[:3, 3] = (k * step_m, 0.0, 0.0)
+        rays = points - T_seg_cam[:3, 3]
+        bearings = rays / np.linalg.norm(rays, axis=1, keepdims=True)
+        segment.keyframes.append(Keyframe(k, 10 * k, float(k), T_seg_cam, dict(enumerate(bearings))))
+    segment.points_seg = {i: p.copy() for i, p in enumerate(points)}
+    return segment, points
+
+
+def test_window_problem_holds_anchors_fixed_with_their_views_of_window_landmarks():
+    segment, _ = _straight_run_segment(np.random.default_rng(1), 14)
+    segment.keyframes[0].observations[999] = np.array([1.0, 0.0, 0.0])  # not a window landmark
+    config = KeyframeConfig(window_size=6, anchor_keyframes=8, fixed_window_keyframes=1)
+    problem, anchors, window = window_problem(segment, config)
+    assert [kf.kf_id for kf in anchors] == list(range(8))
+    assert [kf.kf_id for kf in window] == list(range(8, 14))
+    assert problem.fixed_keyframes == set(range(9))
+    assert 999 not in {lm for _, lm, _ in problem.observations}
+    assert len(problem.observations) == 14 * 150
+    # Without anchors (the segment's first windows), two window keyframes hold the gauge.
+    problem, anchors, _ = window_problem(segment, KeyframeConfig(window_size=6, anchor_keyframes=0))
+    assert anchors == [] and problem.fixed_keyframes == {8, 9}
+
+
+@pytest.mark.parametrize("anchor_keyframes", [0, 8])
+def test_anchored_window_recovers_the_map_scale(anchor_keyframes):
+    """The window after its oldest keyframe starts 10% too large (scale drift), points too:
+    anchors pull it back to the map's scale; two fixed window keyframes keep the error."""
+    segment, points = _straight_run_segment(np.random.default_rng(2), 14)
+    origin = segment.keyframes[8].T_seg_cam[:3, 3].copy()
+    truth = {kf.kf_id: kf.T_seg_cam.copy() for kf in segment.keyframes}
+    for kf in segment.keyframes[9:]:
+        kf.T_seg_cam[:3, 3] = origin + 1.1 * (kf.T_seg_cam[:3, 3] - origin)
+    segment.points_seg = {i: origin + 1.1 * (p - origin) for i, p in enumerate(points)}
+    config = KeyframeConfig(window_size=6, anchor_keyframes=anchor_keyframes, fixed_window_keyframes=1)
+    problem, _, window = window_problem(segment, config)
+    result = optimize_window(problem, WindowConfig(max_iterations=30, relative_error_tol=1e-8))
+    assert result.ok
+    errors = [
+        np.linalg.norm(result.poses_T_world_cam[kf.kf_id][:3, 3] - truth[kf.kf_id][:3, 3]) for kf in window
+    ]
+    if anchor_keyframes:
+        assert max(errors) < 1e-3, errors
+    else:
+        assert max(errors) > 0.05, errors  # the wrong scale stays: what anchors are for
+
+
+def test_frames_between_keyframes_share_both_keyframes_corrections():
+    """Frames tracked between keyframes a and b move with a's correction near a and with b's
+    near b, so a correction of b is not one step into b."""
+    a_tracked, b_tracked = np.eye(4), np.eye(4)
+    b_tracked[:3, 3] = (1.0, 0.0, 0.0)
+    a = Keyframe(0, 0, 0.0, a_tracked.copy(), {})
+    b = Keyframe(1, 4, 0.4, b_tracked.copy(), {}, T_kf_previous_tracked=np.linalg.inv(b_tracked) @ a_tracked)
+    segment = Segment(0, Sim3.identity(), keyframes=[a, b])
+    for i in range(4):  # frames 0..3 tracked against a, moving 0.25 per frame
+        T_kf_cam = np.eye(4)
+        T_kf_cam[:3, 3] = (0.25 * i, 0.0, 0.0)
+        segment.frames.append((i, 0.1 * i, 0, T_kf_cam))
+    segment.frames.append((4, 0.4, 1, np.eye(4)))
+    late = np.eye(4)
+    late[:3, 3] = (0.25, 0.0, 0.0)
+    segment.frames.append((5, 0.5, 1, late))
+    b_corrected = b_tracked.copy()
+    b_corrected[:3, 3] = (1.2, 0.0, 0.0)  # the bundle adjustment moved b by 0.2 along x
+    poses = frame_poses(segment, {0: a_tracked, 1: b_corrected})
+    x = [T[:3, 3][0] for _, _, T in poses]
+    np.testing.assert_allclose(x, [0.0, 0.3, 0.6, 0.9, 1.2, 1.45], atol=1e-12)  # even steps of 0.3
+    # Without b's tracked relative pose (a segment's initial keyframes) frames stay on a.
+    b.T_kf_previous_tracked = None
+    x = [T[:3, 3][0] for _, _, T in frame_poses(segment, {0: a_tracked, 1: b_corrected})]
+    np.testing.assert_allclose(x[:4], [0.0, 0.25, 0.5, 0.75], atol=1e-12)
+
+
+def test_blend_poses_follows_the_rotation_geodesic():
+    T_a, T_b = np.eye(4), np.eye(4)
+    T_b[:3, :3] = so3_exp(np.array([0.0, 0.0, 0.6]))
+    T_b[:3, 3] = (2.0, 0.0, 0.0)
+    half = blend_poses(T_a, T_b, 0.5)
+    np.testing.assert_allclose(so3_log(half[:3, :3]), [0.0, 0.0, 0.3], atol=1e-12)
+    np.testing.assert_allclose(half[:3, 3], [1.0, 0.0, 0.0])
+    np.testing.assert_allclose(blend_poses(T_a, T_b, 1.0), T_b, atol=1e-12)
