@@ -88,6 +88,9 @@ class KeyframeConfig:
     observations of the window's landmarks: they tie the window's scale to the map's longer
     history. 0 fixes only the window's own oldest keyframes, whose single baseline then carries
     the scale from window to window (about 4x the ATE on simulated robot runs)."""
+    linearize_anchors: bool = True
+    """Anchors' observations enter the bundle adjustment as priors on the landmarks, linearized
+    once (no pose variables for the anchors: about half the solve time)."""
     fixed_window_keyframes: int = 1
     """Oldest window keyframes held fixed as well (at least two keyframes are: the gauge)."""
     pose_graph_sigma_rot_deg: float = 0.1

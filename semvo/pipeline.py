@@ -518,6 +518,7 @@ def window_problem(
         fixed_keyframes={kf.kf_id for kf in (*anchors, *window[:held_in_window])},
         points_world={i: segment.points_seg[i] for i in landmark_ids},
         observations=observations,
+        linearized_keyframes={kf.kf_id for kf in anchors} if config.linearize_anchors else set(),
     )
     return problem, anchors, window
 

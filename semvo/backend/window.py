@@ -21,6 +21,8 @@ window, a 7-DoF freedom (rotation, translation, scale) that the problem must rem
   keyframes at its initial value (lets the second pose of the initial pair move on a sphere).
 
 :func:`optimize_window` refuses (``ValueError``) a problem whose gauge is not held this way.
+A fixed keyframe in ``linearized_keyframes`` counts as fixed: its observations become linear
+priors on their landmarks, which hold the landmarks, and through them the window's scale.
 
 Landmarks. A free landmark is optimised when it is seen from at least 2 distinct keyframes of
 the window; a landmark seen from fewer is left out (its observations do not enter the graph and
@@ -43,6 +45,7 @@ import numpy as np
 from gtsam.symbol_shorthand import L, X
 
 from semvo.backend._pose import angular_errors, from_pose3, to_pose3
+from semvo.geometry import tangent_basis
 
 _FIXED_SIGMA = 1e-8  # prior sigma (rad and m) holding fixed keyframes and landmarks in place
 
@@ -66,8 +69,9 @@ class WindowConfig:
     down-weights gross outliers towards zero, is ~7x more accurate than Huber with 10% outliers."""
     robust_threshold_rad: float = float(np.deg2rad(0.5))
     """Angle (rad) where the kernel leaves the quadratic; gtsam gets ``k = this / bearing_sigma_rad``."""
-    max_iterations: int = 10
-    """Levenberg-Marquardt iteration cap."""
+    max_iterations: int = 7
+    """Levenberg-Marquardt iteration cap (on simulated robot runs 7 gave the ATE of 10, and a
+    quarter of the windows stopped at 10 in the slow tail of the robust reweighting)."""
     relative_error_tol: float = 1e-3
     """Stop when the graph error decreases by less than this fraction in an iteration. The error of
     gross outliers is nearly constant under Cauchy, so poses converge long before 1e-5 is met."""
@@ -102,6 +106,13 @@ class WindowProblem:
     """Landmark ids held constant (e.g. triangulated earlier); they also hold the scale."""
     scale_pair: tuple[int, int] | None = None
     """Two keyframe ids whose distance is kept at its initial value by a tight range factor."""
+    linearized_keyframes: set[int] = field(default_factory=set)
+    """Fixed keyframe ids whose observations enter as Gaussian priors on their landmarks,
+    linearized once at the initial points (robust weights included), instead of bearing factors
+    on a pose variable: the keyframe then is no variable of the elimination, which makes old
+    keyframes that only anchor the window's landmarks cheap (about half the solve time with 8
+    of them beside 6 window keyframes). Meant for keyframes whose landmarks are already refined,
+    so that the points move little during the optimisation."""
 
 
 @dataclass
@@ -159,15 +170,10 @@ def _used_observations(problem: WindowProblem, obs: _Arrays) -> np.ndarray:
     """bool [N]: free landmarks seen from >= 2 keyframes, or fixed landmarks seen by a free keyframe."""
     pairs = np.unique(np.stack([obs.lm, obs.kf], axis=1), axis=0) if len(obs.lm) else np.zeros((0, 2), int)
     lm_ids, views = np.unique(pairs[:, 0], return_counts=True)
-    multi_view = set(lm_ids[views >= 2].tolist())
-    fixed_lm, fixed_kf = problem.fixed_landmarks, problem.fixed_keyframes
-    return np.array(
-        [
-            (lm in fixed_lm and kf not in fixed_kf) or (lm not in fixed_lm and lm in multi_view)
-            for kf, lm in zip(obs.kf.tolist(), obs.lm.tolist(), strict=True)
-        ],
-        dtype=bool,
-    )
+    multi_view = np.isin(obs.lm, lm_ids[views >= 2])
+    fixed_lm = np.isin(obs.lm, np.fromiter(problem.fixed_landmarks, np.int64, len(problem.fixed_landmarks)))
+    fixed_kf = np.isin(obs.kf, np.fromiter(problem.fixed_keyframes, np.int64, len(problem.fixed_keyframes)))
+    return (fixed_lm & ~fixed_kf) | (~fixed_lm & multi_view)
 
 
 def _check_gauge(problem: WindowProblem, obs: _Arrays, used: np.ndarray) -> None:
@@ -201,23 +207,82 @@ def _noise_model(config: WindowConfig) -> gtsam.noiseModel.Base:
     return base
 
 
+def _robust_weights(whitened_norm: np.ndarray, config: WindowConfig) -> np.ndarray:
+    """gtsam's M-estimator weight w(r) of each whitened residual norm r (IRLS: r^2 -> w r^2)."""
+    k = config.robust_threshold_rad / config.bearing_sigma_rad
+    if config.robust_kernel is RobustKernel.HUBER:
+        return np.where(whitened_norm <= k, 1.0, k / np.maximum(whitened_norm, 1e-300))
+    if config.robust_kernel is RobustKernel.CAUCHY:
+        return 1.0 / (1.0 + (whitened_norm / k) ** 2)
+    return np.ones_like(whitened_norm)
+
+
+def _linearized_priors(
+    problem: WindowProblem, obs: _Arrays, rows: np.ndarray, config: WindowConfig
+) -> list[gtsam.LinearContainerFactor]:
+    """One linear factor per landmark from its observations `rows` by fixed keyframes.
+
+    The residual of one observation is the measured bearing's tangent-plane components of the
+    predicted direction d = R^T (p - c) / |p - c| (to first order the 2-vector of angles that
+    BearingFactor3D uses), whitened by the bearing sigma and weighted as gtsam's robust noise
+    model would at the initial points; its Jacobian in the point is B (I - d d^T) R^T / |p - c|.
+    """
+    if len(rows) == 0:
+        return []
+    T = _gather(problem.poses_T_world_cam, obs.kf[rows])
+    points = _gather(problem.points_world, obs.lm[rows]).reshape(-1, 3)
+    q = np.einsum("nji,nj->ni", T[:, :3, :3], points - T[:, :3, 3])  # point in the camera frame
+    distance = np.linalg.norm(q, axis=1)
+    d = q / distance[:, None]
+    basis = tangent_basis(obs.bearings[rows])  # [n, 2, 3]
+    residual = np.einsum("nkj,nj->nk", basis, d) / config.bearing_sigma_rad
+    projector = np.eye(3) - d[:, :, None] * d[:, None, :]
+    jacobian = basis @ projector @ np.swapaxes(T[:, :3, :3], 1, 2) / distance[:, None, None]
+    jacobian /= config.bearing_sigma_rad
+    whitened_norm = np.linalg.norm(residual, axis=1)
+    root_weight = np.sqrt(_robust_weights(whitened_norm, config))
+    residual *= root_weight[:, None]
+    jacobian *= root_weight[:, None, None]
+    # Beyond the kernel's knee the point is not yet where the keyframe sees it (e.g. a landmark
+    # just triangulated): a linearization there would hold it in the wrong place, so leave it out.
+    trusted = np.flatnonzero(whitened_norm * config.bearing_sigma_rad <= config.robust_threshold_rad)
+    rows_lm = obs.lm[rows][trusted]
+    order = trusted[np.argsort(rows_lm, kind="stable")]
+    landmarks, starts = np.unique(obs.lm[rows][order], return_index=True)
+    factors = []
+    for lm_id, group in zip(landmarks.tolist(), np.split(order, starts[1:]), strict=True):
+        A = jacobian[group].reshape(-1, 3)
+        b = -residual[group].reshape(-1)
+        linear = gtsam.JacobianFactor(L(lm_id), A, b, gtsam.noiseModel.Unit.Create(len(b)))
+        point = gtsam.Values()
+        point.insert(L(lm_id), np.asarray(problem.points_world[lm_id], dtype=float).reshape(3))
+        factors.append(gtsam.LinearContainerFactor(linear, point))
+    return factors
+
+
 def _build_graph(
     problem: WindowProblem, obs: _Arrays, used: np.ndarray, config: WindowConfig
 ) -> tuple[gtsam.NonlinearFactorGraph, gtsam.Values, gtsam.Ordering]:
     """Factors, initial values and a Schur ordering (landmarks first, then poses)."""
     graph = gtsam.NonlinearFactorGraph()
     values = gtsam.Values()
+    linearized = used & np.isin(
+        obs.kf, np.fromiter(problem.linearized_keyframes, np.int64, len(problem.linearized_keyframes))
+    ) & ~np.isin(obs.lm, np.fromiter(problem.fixed_landmarks, np.int64, len(problem.fixed_landmarks)))
+    used = used & ~linearized
     kf_used = set(obs.kf[used].tolist())
     fixed_pose = gtsam.noiseModel.Isotropic.Sigma(6, _FIXED_SIGMA)
     fixed_point = gtsam.noiseModel.Isotropic.Sigma(3, _FIXED_SIGMA)
-    values_kf = kf_used | problem.fixed_keyframes
+    values_kf = kf_used | (problem.fixed_keyframes - problem.linearized_keyframes)
     for kf_id in sorted(values_kf):
         pose = to_pose3(problem.poses_T_world_cam[kf_id], f"keyframe {kf_id}")
         values.insert(X(kf_id), pose)
         if kf_id in problem.fixed_keyframes:
             graph.add(gtsam.PriorFactorPose3(X(kf_id), pose, fixed_pose))
     ordering = gtsam.Ordering()
-    for lm_id in sorted(set(obs.lm[used].tolist())):
+    for factor in _linearized_priors(problem, obs, np.flatnonzero(linearized), config):
+        graph.add(factor)
+    for lm_id in sorted(set(obs.lm[used | linearized].tolist())):
         ordering.push_back(L(lm_id))
         point = np.asarray(problem.points_world[lm_id], dtype=float).reshape(3)
         values.insert(L(lm_id), point)
@@ -245,9 +310,16 @@ def _angular_errors(obs: _Arrays, poses: dict[int, np.ndarray], points: dict[int
     """Angle (rad) between each measured bearing and the direction of its point, ``[N]``."""
     if len(obs.kf) == 0:
         return np.zeros(0)
-    T = np.stack([poses[k] for k in obs.kf.tolist()])
-    p = np.stack([points[k] for k in obs.lm.tolist()])
+    T = _gather(poses, obs.kf)
+    p = _gather(points, obs.lm)
     return angular_errors(T[:, :3, :3], T[:, :3, 3], p, obs.bearings)
+
+
+def _gather(arrays: dict[int, np.ndarray], ids: np.ndarray) -> np.ndarray:
+    """np.stack([arrays[i] for i in ids]) with one stack per distinct id (points as [3])."""
+    distinct, index = np.unique(ids, return_inverse=True)
+    stacked = np.stack([np.asarray(arrays[i], dtype=float) for i in distinct.tolist()])
+    return stacked.reshape(len(distinct), *stacked.shape[1:])[index.reshape(-1)]
 
 
 def _unchanged(

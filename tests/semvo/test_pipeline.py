@@ -96,18 +96,30 @@ def test_window_problem_holds_anchors_fixed_with_their_views_of_window_landmarks
     assert anchors == [] and problem.fixed_keyframes == {8, 9}
 
 
-@pytest.mark.parametrize("anchor_keyframes", [0, 8])
-def test_anchored_window_recovers_the_map_scale(anchor_keyframes):
-    """The window after its oldest keyframe starts 10% too large (scale drift), points too:
-    anchors pull it back to the map's scale; two fixed window keyframes keep the error."""
+@pytest.mark.parametrize(
+    "anchor_keyframes, linearize, points_drifted",
+    [(0, False, False), (8, False, True), (8, True, False)],
+)
+def test_anchored_window_recovers_the_map_scale(anchor_keyframes, linearize, points_drifted):
+    """The window after its oldest keyframe starts 10% too large (scale drift), and its points
+    too when `points_drifted`: anchors pull it back to the map's scale (linearized anchors hold
+    the points where the map has them, so they correct poses that drifted from them); two fixed
+    window keyframes keep the error."""
     segment, points = _straight_run_segment(np.random.default_rng(2), 14)
     origin = segment.keyframes[8].T_seg_cam[:3, 3].copy()
     truth = {kf.kf_id: kf.T_seg_cam.copy() for kf in segment.keyframes}
     for kf in segment.keyframes[9:]:
         kf.T_seg_cam[:3, 3] = origin + 1.1 * (kf.T_seg_cam[:3, 3] - origin)
-    segment.points_seg = {i: origin + 1.1 * (p - origin) for i, p in enumerate(points)}
-    config = KeyframeConfig(window_size=6, anchor_keyframes=anchor_keyframes, fixed_window_keyframes=1)
+    if points_drifted:
+        segment.points_seg = {i: origin + 1.1 * (p - origin) for i, p in enumerate(points)}
+    config = KeyframeConfig(
+        window_size=6,
+        anchor_keyframes=anchor_keyframes,
+        fixed_window_keyframes=1,
+        linearize_anchors=linearize,
+    )
     problem, _, window = window_problem(segment, config)
+    assert problem.linearized_keyframes == (set(range(8)) if linearize else set())
     result = optimize_window(problem, WindowConfig(max_iterations=30, relative_error_tol=1e-8))
     assert result.ok
     errors = [
