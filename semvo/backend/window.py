@@ -183,6 +183,11 @@ def _check_gauge(problem: WindowProblem, obs: _Arrays, used: np.ndarray) -> None
     )
     if unknown:
         raise ValueError(f"fixed ids without an initial value: {sorted(unknown)[:5]}")
+    if not problem.linearized_keyframes <= problem.fixed_keyframes:
+        raise ValueError(
+            "linearized_keyframes must be fixed keyframes, not: "
+            f"{sorted(problem.linearized_keyframes - problem.fixed_keyframes)[:5]}"
+        )
     n_fixed_points = len(set(obs.lm[used].tolist()) & problem.fixed_landmarks)
     if problem.scale_pair is not None and not set(problem.scale_pair) <= problem.poses_T_world_cam.keys():
         raise ValueError(f"scale_pair {problem.scale_pair} names a keyframe without a pose")
@@ -246,8 +251,7 @@ def _linearized_priors(
     # Beyond the kernel's knee the point is not yet where the keyframe sees it (e.g. a landmark
     # just triangulated): a linearization there would hold it in the wrong place, so leave it out.
     trusted = np.flatnonzero(whitened_norm * config.bearing_sigma_rad <= config.robust_threshold_rad)
-    rows_lm = obs.lm[rows][trusted]
-    order = trusted[np.argsort(rows_lm, kind="stable")]
+    order = trusted[np.argsort(obs.lm[rows][trusted], kind="stable")]
     landmarks, starts = np.unique(obs.lm[rows][order], return_index=True)
     factors = []
     for lm_id, group in zip(landmarks.tolist(), np.split(order, starts[1:]), strict=True):
