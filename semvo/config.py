@@ -87,7 +87,7 @@ class KeyframeConfig:
     """Keyframes just before the window that join its bundle adjustment held fixed, with their
     observations of the window's landmarks: they tie the window's scale to the map's longer
     history. 0 fixes only the window's own oldest keyframes, whose single baseline then carries
-    the scale from window to window (about 4x the ATE on simulated robot runs)."""
+    the scale from window to window (about 3x the ATE on simulated robot runs)."""
     linearize_anchors: bool = True
     """Anchors' observations enter the bundle adjustment as priors on the landmarks, linearized
     once (no pose variables for the anchors: about half the solve time)."""

@@ -111,7 +111,7 @@ def frame_poses(
 
     A frame was tracked against the map of its keyframe a; the next keyframe b was tracked
     against the same map. Bundle adjustment corrects a and b differently, so attaching the frame
-    to a alone would put the whole difference into the step from the frame before b to b (3x
+    to a alone would put the whole difference into the step from the frame before b to b (3.5x
     the velocity error of other steps on simulated runs). The frame's pose is therefore blended,
     by time, between its pose attached to a and its pose attached to b through b's tracked pose
     relative to a. Frames after the newest keyframe stay attached to it.
