@@ -1,0 +1,151 @@
+"""How much could any semantic gate gain on a simulated scenario? Bounds from the same worlds.
+
+    python eval/benchmarks/semantic_bound.py --seeds 51 52 53          # campus-dynamic, 500 frames
+    python eval/benchmarks/semantic_bound.py --seeds 1 --frames 100 --resolution 640 480
+
+For each seed it renders (kept in --cache) the scenario and its *static twin*: the same
+scenario without agents, so the same world, camera path and sensor noise. From the two depth
+maps it writes *oracle* labels: the ground-truth labels with every pixel of a moving agent
+relabelled `person` (where the scenario's render is nearer than the twin's). Then it runs:
+
+- none, consistency, policy, both: the odometry with the gate off, each part, and `--semantics gt`;
+- oracle: `--semantics files` on the oracle labels with the whole gate and only `person` dropped,
+  i.e. perfect knowledge of what moves (parked cars are kept);
+- static twin: the twin with the gate off, as if every agent were removed from the world.
+
+It prints ATE % (Sim3, of the path length) and velocity error std (m/s) per seed, and their
+means with the change against none. When the static twin is hardly better than none, the
+agents do not limit the accuracy and no gate can gain much there. This is a script, not part
+of the `eval` package: it runs semvo.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import sys
+from pathlib import Path
+
+import numpy as np
+from odometry import print_table  # this folder's odometry benchmark
+
+VARIANTS = ["none", "consistency", "policy", "both", "oracle", "static twin"]
+
+
+def moving_agent_mask(depth_scene_m: np.ndarray, depth_twin_m: np.ndarray) -> np.ndarray:
+    """bool [H, W]: pixels where the scene is nearer than its agent-free twin (NaN = nothing),
+    by more than 5 cm or 2% of the twin's range."""
+    twin = np.nan_to_num(depth_twin_m, nan=np.inf)
+    margin = np.maximum(0.05, 0.02 * np.where(np.isfinite(twin), twin, 0.0))
+    return np.isfinite(depth_scene_m) & (depth_scene_m < twin - margin)
+
+
+def render(scenario, seed: int, frames: int, resolution: tuple[int, int], out: Path) -> Path:
+    from semvo.sim.simulate import simulate_sequence
+
+    if not (out / "times.txt").is_file():
+        print(f"rendering {out.name} ...", file=sys.stderr, flush=True)
+        simulate_sequence(scenario, out, frames, seed, resolution)
+    return out
+
+
+def write_oracle_labels(scene: Path, twin: Path, out: Path) -> tuple[Path, float]:
+    """Oracle label PNGs for `scene` into `out`; returns the folder and the mean moving share."""
+    from semvo.io import Sequence
+    from semvo.io.images import write_labels
+
+    scene_seq, twin_seq = Sequence(scene), Sequence(twin)
+    person = scene_seq.classes["person"].id
+    out.mkdir(parents=True, exist_ok=True)
+    shares = []
+    for index, image_path in enumerate(scene_seq.image_paths):
+        moving = moving_agent_mask(scene_seq.read_depth(index), twin_seq.read_depth(index))
+        labels = scene_seq.read_semantics(index).copy()
+        labels[moving] = person
+        write_labels(out / f"{image_path.stem}.png", labels)
+        shares.append(float(moving.mean()))
+    return out, float(np.mean(shares))
+
+
+def run_variant(variant: str, scene: Path, twin: Path, oracle: Path, out: Path) -> dict:
+    from semvo.config import make_config, with_semantics
+    from semvo.io import Sequence
+    from semvo.runner import run_sequence
+
+    if variant == "none":
+        path, config = scene, with_semantics(make_config(), "none")
+    elif variant == "static twin":
+        path, config = twin, with_semantics(make_config(), "none")
+    elif variant == "oracle":
+        only_movers = make_config("default", {"semantics": {"gate": {"drop_classes": ["person"]}}})
+        path, config = scene, with_semantics(only_movers, "files", "both", semantics_dir=str(oracle))
+    else:
+        path, config = scene, with_semantics(make_config(), "gt", variant)
+    return run_sequence(Sequence(path), config, out, quiet=True)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--seeds", type=int, nargs="+", required=True, help="world seeds to render and run")
+    parser.add_argument("--scenario", default="campus-dynamic", help="a scenario with moving agents")
+    parser.add_argument("--frames", type=int, default=500)
+    parser.add_argument("--resolution", type=int, nargs=2, default=[1280, 960], metavar=("W", "H"))
+    parser.add_argument("--cache", type=Path, default=Path("runs/semantic_bound"),
+                        help="where sequences, oracle labels and runs are kept")
+    args = parser.parse_args(argv)
+
+    from semvo.errors import SemvoError
+    from semvo.sim.scenarios import get_scenario
+    from semvo.sim.traffic import AgentDensity
+
+    try:
+        scenario = get_scenario(args.scenario)
+    except SemvoError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    if scenario.agents == AgentDensity():
+        print(f"error: scenario {scenario.name} has no moving agents: nothing to bound", file=sys.stderr)
+        return 1
+    twin_scenario = dataclasses.replace(scenario, name=f"{scenario.name}-static-twin", agents=AgentDensity())
+    resolution = (args.resolution[0], args.resolution[1])
+    rows, figures = [], {variant: [] for variant in VARIANTS}
+    for seed in args.seeds:
+        tag = f"{scenario.name}-{seed}-{args.frames}-{resolution[0]}x{resolution[1]}"
+        scene = render(scenario, seed, args.frames, resolution, args.cache / tag)
+        twin = render(twin_scenario, seed, args.frames, resolution, args.cache / f"{tag}-static-twin")
+        oracle, share = write_oracle_labels(scene, twin, args.cache / f"{tag}-oracle-labels")
+        row = {"seed": seed, "moving share": share}
+        for variant in VARIANTS:
+            print(f"seed {seed}: {variant} ...", file=sys.stderr, flush=True)
+            summary = run_variant(variant, scene, twin, oracle, args.cache / "runs" / f"{tag}-{variant}")
+            ate, velocity = summary["ape_trans_rmse_pct"], summary["velocity_err_std"]
+            figures[variant].append((ate, velocity, summary["tracked_fraction"]))
+            row[variant] = f"{ate:.3f} / {velocity:.4f}"
+        rows.append(row)
+    print(f"{scenario.name}, {args.frames} frames at {resolution[0]}x{resolution[1]}: "
+          "ATE % / velocity error std m/s (moving share: of the image's pixels)")
+    print_table(rows, ["seed", "moving share", *VARIANTS])
+    print()
+    base_ate = statistics.mean(f[0] for f in figures["none"])
+    base_velocity = statistics.mean(f[1] for f in figures["none"])
+    means = []
+    for variant in VARIANTS:
+        ate = statistics.mean(f[0] for f in figures[variant])
+        velocity = statistics.mean(f[1] for f in figures[variant])
+        means.append({
+            "variant": variant,
+            "mean ATE %": ate,
+            "vs none": f"{100 * (ate / base_ate - 1):+.0f}%",
+            "mean vel err std": velocity,
+            "vs none ": f"{100 * (velocity / base_velocity - 1):+.0f}%",
+            "worst tracked": min(f[2] for f in figures[variant]),
+        })
+    print_table(means, ["variant", "mean ATE %", "vs none", "mean vel err std", "vs none ", "worst tracked"])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
