@@ -345,8 +345,9 @@ def sample_patches(image: np.ndarray, pixels: np.ndarray, half: int) -> np.ndarr
 def patch_ncc(first: np.ndarray, second: np.ndarray) -> np.ndarray:
     """[N] zero-mean normalised cross-correlation of patches [N, k, k]; 1 where a patch is flat
     (nothing to judge by)."""
-    a = first.reshape(len(first), -1)
-    b = second.reshape(len(second), -1)
+    size = int(np.prod(first.shape[1:]))  # explicit: reshape(0, -1) is ambiguous
+    a = first.reshape(len(first), size)
+    b = second.reshape(len(second), size)
     a = a - a.mean(axis=1, keepdims=True)
     b = b - b.mean(axis=1, keepdims=True)
     denominator = np.sqrt(np.einsum("ij,ij->i", a, a) * np.einsum("ij,ij->i", b, b))

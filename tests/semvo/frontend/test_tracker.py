@@ -218,3 +218,16 @@ def test_a_fast_yaw_is_tracked_by_derotating(pal_camera, scenes):
 def test_a_small_rotation_or_a_shift_is_left_to_klt(pal_camera, scenes):
     tracker, *_ = two_frames(pal_camera, scenes, shift=(4.3, 2.1))
     assert abs(tracker.rotation_deg) < TrackerConfig().derotate_min_deg
+
+
+def test_a_frame_that_loses_every_track_is_survived(pal_camera, scenes):
+    """A blank frame (lens covered, exposure dropout) loses every track; the tracker goes on and
+    detects afresh when texture returns."""
+    texture = scenes.make_texture(seed=3)
+    tracker = FeatureTracker(pal_camera, DETECTOR, CONFIG)
+    textured = scenes.masked(scenes.warp(texture)[0], pal_camera)
+    assert len(tracker.track(textured)) == 150
+    blank = scenes.masked(np.full_like(textured, 128), pal_camera)
+    lost = tracker.track(blank)
+    assert len(lost) == 0 and len(tracker.lost_ids) == 150
+    assert len(tracker.track(textured)) == 150
