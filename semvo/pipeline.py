@@ -443,14 +443,14 @@ class Odometry:
 
     def _optimise_window(self, segment: Segment) -> None:
         problem, anchors, window = window_problem(segment, self.config.keyframes)
-        observations = problem.observations
         result = optimize_window(problem, self.config.window)
         if result.ok:
             for kf in window:
                 kf.T_seg_cam = result.poses_T_world_cam[kf.kf_id]
             segment.points_seg.update(result.points_world)
             by_id = {kf.kf_id: kf for kf in (*anchors, *window)}
-            for (kf_id, track_id, _), outlier in zip(observations, result.outlier_observations, strict=True):
+            outliers = result.outlier_observations
+            for (kf_id, track_id, _), outlier in zip(problem.observations, outliers, strict=True):
                 if outlier:
                     by_id[kf_id].observations.pop(track_id, None)
         # Keyframes leaving the window are final: they and their relative pose enter the pose graph.

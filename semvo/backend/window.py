@@ -171,9 +171,13 @@ def _used_observations(problem: WindowProblem, obs: _Arrays) -> np.ndarray:
     pairs = np.unique(np.stack([obs.lm, obs.kf], axis=1), axis=0) if len(obs.lm) else np.zeros((0, 2), int)
     lm_ids, views = np.unique(pairs[:, 0], return_counts=True)
     multi_view = np.isin(obs.lm, lm_ids[views >= 2])
-    fixed_lm = np.isin(obs.lm, np.fromiter(problem.fixed_landmarks, np.int64, len(problem.fixed_landmarks)))
-    fixed_kf = np.isin(obs.kf, np.fromiter(problem.fixed_keyframes, np.int64, len(problem.fixed_keyframes)))
+    fixed_lm, fixed_kf = _in(obs.lm, problem.fixed_landmarks), _in(obs.kf, problem.fixed_keyframes)
     return (fixed_lm & ~fixed_kf) | (~fixed_lm & multi_view)
+
+
+def _in(ids: np.ndarray, id_set: set[int]) -> np.ndarray:
+    """bool [N]: which of the int ids [N] are in the set."""
+    return np.isin(ids, np.fromiter(id_set, np.int64, len(id_set)))
 
 
 def _check_gauge(problem: WindowProblem, obs: _Arrays, used: np.ndarray) -> None:
@@ -270,9 +274,7 @@ def _build_graph(
     """Factors, initial values and a Schur ordering (landmarks first, then poses)."""
     graph = gtsam.NonlinearFactorGraph()
     values = gtsam.Values()
-    linearized = used & np.isin(
-        obs.kf, np.fromiter(problem.linearized_keyframes, np.int64, len(problem.linearized_keyframes))
-    ) & ~np.isin(obs.lm, np.fromiter(problem.fixed_landmarks, np.int64, len(problem.fixed_landmarks)))
+    linearized = used & _in(obs.kf, problem.linearized_keyframes) & ~_in(obs.lm, problem.fixed_landmarks)
     used = used & ~linearized
     kf_used = set(obs.kf[used].tolist())
     fixed_pose = gtsam.noiseModel.Isotropic.Sigma(6, _FIXED_SIGMA)
@@ -320,10 +322,9 @@ def _angular_errors(obs: _Arrays, poses: dict[int, np.ndarray], points: dict[int
 
 
 def _gather(arrays: dict[int, np.ndarray], ids: np.ndarray) -> np.ndarray:
-    """np.stack([arrays[i] for i in ids]) with one stack per distinct id (points as [3])."""
+    """np.stack([arrays[i] for i in ids]) for non-empty ids, stacking each distinct id once."""
     distinct, index = np.unique(ids, return_inverse=True)
-    stacked = np.stack([np.asarray(arrays[i], dtype=float) for i in distinct.tolist()])
-    return stacked.reshape(len(distinct), *stacked.shape[1:])[index.reshape(-1)]
+    return np.stack([np.asarray(arrays[i], dtype=float) for i in distinct.tolist()])[index.reshape(-1)]
 
 
 def _unchanged(
