@@ -51,10 +51,14 @@ def render(scenario, seed: int, frames: int, resolution: tuple[int, int], out: P
 
 
 def write_oracle_labels(scene: Path, twin: Path, out: Path) -> tuple[Path, float]:
-    """Oracle label PNGs for `scene` into `out`; returns the folder and the mean moving share."""
+    """Oracle label PNGs for `scene` into `out` (kept: written once, with the mean moving share
+    in moving_share.txt, written last); returns the folder and that share."""
     from semvo.io import Sequence
     from semvo.io.images import write_labels
 
+    share_file = out / "moving_share.txt"
+    if share_file.is_file():
+        return out, float(share_file.read_text())
     scene_seq, twin_seq = Sequence(scene), Sequence(twin)
     person = scene_seq.classes["person"].id
     out.mkdir(parents=True, exist_ok=True)
@@ -65,7 +69,9 @@ def write_oracle_labels(scene: Path, twin: Path, out: Path) -> tuple[Path, float
         labels[moving] = person
         write_labels(out / f"{image_path.stem}.png", labels)
         shares.append(float(moving.mean()))
-    return out, float(np.mean(shares))
+    share = float(np.mean(shares))
+    share_file.write_text(f"{share!r}\n")
+    return out, share
 
 
 def run_variant(variant: str, scene: Path, twin: Path, oracle: Path, out: Path) -> dict:
