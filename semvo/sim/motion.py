@@ -13,8 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from semvo.camera import Mount
+from semvo.sim.labels import SimClass as C
 from semvo.sim.paths import LoopPath
 from semvo.sim.world import World
+
+GROUND_CLASSES = (C.ROAD, C.SIDEWALK, C.CROSSWALK, C.CURB, C.LANE_MARKING, C.TERRAIN)
 
 R_BODY_CAM_UP = np.eye(3)
 R_BODY_CAM_DOWN = np.diag([1.0, -1.0, -1.0])
@@ -145,3 +148,24 @@ def forward_view_pose(T_world_body: np.ndarray, yaw_rad: float, pitch_rad: float
     R_body_view = yaw_pitch_roll_matrix(np.array(yaw_rad), np.array(pitch_rad), np.array(0.0))
     T_body_cam[:3, :3] = R_body_view @ R_BODY_FORWARD_CAM
     return T_world_body @ T_body_cam
+
+
+def path_obstructions(world: World, positions_world: np.ndarray, clearance_m: float = 0.3) -> np.ndarray:
+    """Indices of the camera positions [N, 3] (world frame, m) that static geometry other than
+    the ground blocks: a triangle of a wall, building, pole, tree, parked car... whose bounding
+    box, grown by `clearance_m` horizontally, holds the position, and whose height range overlaps
+    0.2 m above the ground to 0.3 m above the camera. A camera path must never have any (it would
+    pass through the object, e.g. a wall across the sidewalk)."""
+    standing = ~np.isin(world.mesh.class_ids, GROUND_CLASSES)
+    triangles = world.mesh.triangles[standing]
+    low, high = triangles.min(axis=1), triangles.max(axis=1)
+    blocked = []
+    for start in range(0, len(positions_world), 64):
+        chunk = np.asarray(positions_world[start : start + 64], np.float64)
+        xy, z = chunk[:, None, :2], chunk[:, None, 2]
+        near = (low[None, :, :2] - clearance_m <= xy) & (xy <= high[None, :, :2] + clearance_m)
+        inside = np.all(near, axis=2)
+        inside &= (low[None, :, 2] < z + 0.3) & (high[None, :, 2] > 0.2)
+        blocked.extend(start + np.flatnonzero(inside.any(axis=1)))
+    return np.asarray(blocked, np.int64)
+

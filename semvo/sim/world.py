@@ -218,26 +218,29 @@ def _urban_lot(b: MeshBuilder, lot, rng: np.random.Generator) -> None:
             d += width
             gap = rng.uniform(0, 8) if rng.random() < 0.4 else 0.0
             if gap > 2:
-                _barrier(b, start, along, inward, d, gap, rng)
+                # Clipped to the lot's side: past its end the wall would cross the sidewalk.
+                _barrier(b, start, along, inward, d, min(gap, length - d), rng)
             d += gap
 
 
 def _barrier(b: MeshBuilder, start, along, inward, d: float, length: float, rng: np.random.Generator,
              offset: float = 0.3) -> None:
-    """A wall, fence or hedge of `length` along a lot edge, from distance `d`."""
+    """A wall, fence or hedge of `length` along a lot edge, from distance `d`; none when `length`
+    is under 0.5 m (its random draws are still made, so the rest of the world stays the same)."""
     centre = d + length / 2
     cx = start[0] + along[0] * centre + inward[0] * offset
     cy = start[1] + along[1] * centre + inward[1] * offset
     yaw = np.arctan2(along[1], along[0])
-    choice = rng.random()
+    choice, tint = rng.random(), (1.0, 1.0, 1.0)
     if choice < 0.4:
-        tone = rng.uniform(0.8, 1.1)
-        b.add_box((cx, cy, SLAB_HEIGHT_M), (length, 0.3, rng.uniform(1.2, 2.6)), yaw, C.WALL, T.PLASTER,
-                  (tone, tone, tone))
+        tint = (rng.uniform(0.8, 1.1),) * 3
+        size, class_id, texture = (length, 0.3, rng.uniform(1.2, 2.6)), C.WALL, T.PLASTER
     elif choice < 0.7:
-        b.add_box((cx, cy, SLAB_HEIGHT_M), (length, 0.06, rng.uniform(1.1, 1.8)), yaw, C.FENCE, T.FENCE)
+        size, class_id, texture = (length, 0.06, rng.uniform(1.1, 1.8)), C.FENCE, T.FENCE
     else:
-        b.add_box((cx, cy, SLAB_HEIGHT_M), (length, 0.9, rng.uniform(0.8, 1.4)), yaw, C.VEGETATION, T.FOLIAGE)
+        size, class_id, texture = (length, 0.9, rng.uniform(0.8, 1.4)), C.VEGETATION, T.FOLIAGE
+    if length >= 0.5:
+        b.add_box((cx, cy, SLAB_HEIGHT_M), size, yaw, class_id, texture, tint)
 
 
 def _scatter_trees(b: MeshBuilder, lot, count: int, rng: np.random.Generator, margin: float = 3.0,

@@ -1,12 +1,18 @@
 """Paths and camera motion: smooth, at the profile's speed and height, axis up."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from semvo.errors import SemvoError
-from semvo.sim.motion import CameraMotion, MotionProfile
+from semvo.sim.labels import SimClass
+from semvo.sim.meshes import Mesh, MeshBuilder
+from semvo.sim.motion import CameraMotion, MotionProfile, path_obstructions
 from semvo.sim.paths import LoopPath, ShuttlePath
 from semvo.sim.scenarios import BENCHMARK_SUITE, SCENARIOS, get_scenario
+from semvo.sim.textures import Texture
+from semvo.sim.world import generate_world
 
 
 def test_loop_path_is_continuous_and_its_heading_is_the_tangent():
@@ -66,3 +72,28 @@ def test_scenarios_and_benchmark_suite():
         assert scenario.motion.speed_mps * scenario.frames / scenario.rate_hz >= 50.0
     with pytest.raises(SemvoError, match="unknown scenario"):
         get_scenario("moon-base")
+
+
+@pytest.mark.parametrize("scenario", ["campus-dynamic", "street-vehicle"])
+def test_no_camera_path_passes_through_the_world(scenario):
+    """Seed 63's robot once walked through a wall: a lot's gap wall ran past the lot's end across
+    the sidewalk (now clipped to the lot). Full-size worlds; seed 63 and the benchmark seeds."""
+    spec = get_scenario(scenario)
+    for seed in (1, 2, 63):
+        simulation_world = generate_world(spec.world, seed)
+        motion = CameraMotion(simulation_world, spec.motion, seed)
+        positions = motion.T_world_cam(np.arange(600) / spec.rate_hz)[:, :3, 3]
+        assert len(path_obstructions(simulation_world, positions)) == 0, (scenario, seed)
+
+
+def test_path_obstructions_finds_a_wall_across_the_path(static_sim):
+    motion = static_sim.motion
+    positions = motion.T_world_cam(np.arange(0, 20, 0.1))[:, :3, 3]
+    assert len(path_obstructions(static_sim.world, positions)) == 0
+    wall = MeshBuilder()
+    x, y, _ = positions[50]
+    heading = np.arctan2(*(positions[51, 1::-1] - positions[50, 1::-1]))
+    wall.add_box((x, y, 0.12), (0.3, 3.0, 2.0), heading, SimClass.WALL, Texture.PLASTER)  # across the path
+    blocked_world = replace(static_sim.world, mesh=Mesh.concatenate([static_sim.world.mesh, wall.build()]))
+    blocked = path_obstructions(blocked_world, positions)
+    assert blocked.min() >= 45 and blocked.max() <= 55 and 50 in blocked  # 0.45 m either side at 1 m/s
