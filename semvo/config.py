@@ -63,6 +63,10 @@ class TrackingConfig:
     """Absolute-pose inliers below which a frame is lost."""
     max_lost_frames: int = 3
     """Consecutive lost frames after which the odometry re-initialises (a new segment)."""
+    reattach_speed_window_s: float = 1.0
+    """A new segment's scale makes it move at the speed of the good frames in this many seconds
+    before the loss, fitted with a constant acceleration (monocular: nothing else carries the
+    scale across a tracking loss)."""
     landmark_max_outlier_frames: int = 2
     """A landmark that is a RANSAC outlier in this many frames is dropped."""
 

@@ -6,7 +6,8 @@ then refinement) -> keyframes with triangulated landmarks -> gtsam sliding-windo
 adjustment on bearings, anchored by fixed older keyframes that see the window's landmarks -> a
 pose graph over all keyframes; frames between two keyframes take both keyframes' corrections,
 blended by time. A tracking failure starts a new segment, attached to the last good pose with
-its scale matched to the speed before the loss.
+its scale matched to the speed of the last second before the loss (a constant-acceleration
+fit).
 
 Frames: each segment has its own frame `seg` (its first keyframe at the origin, first baseline
 of length 1); `Segment.sim3_world_seg` maps it into the run's world frame.
@@ -46,7 +47,7 @@ from semvo.odometry_data import (
     frame_poses,
     keyframe_poses,
 )
-from semvo.pose_math import Sim3, angle_between_deg, extrapolate_pose, pixel_angle_deg
+from semvo.pose_math import Sim3, angle_between_deg, extrapolate_pose, pixel_angle_deg, predict_speed
 
 
 class State(Enum):
@@ -83,14 +84,15 @@ class Odometry:
         self._lost_streak = 0
         self._outlier_counts: dict[int, int] = {}
         self._next_kf_id = 0
-        self._last_good: list[tuple[float, np.ndarray]] = []  # (t, T_world_cam) of recent frames
+        # (t, T_world_cam) of the good frames of the last reattach_speed_window_s, at least 2
+        self._last_good: list[tuple[float, np.ndarray]] = []
         self._frames_since_keyframe = 0
         self._unsettled: list[FrameStats] = []
         self._inlier_ids = np.zeros(0, np.int64)
         self._outlier_ids = np.zeros(0, np.int64)
         self.last_info: FrameInfo | None = None
         self._previous_t: float | None = None
-        self._posed_frames: set[int] = set()
+        self._segment_of_posed: dict[int, int] = {}  # frame index -> segment that holds its pose
         self._avoid: np.ndarray | None = None  # this frame's detection mask from the class policy
 
     # --- the stream ---------------------------------------------------------------------------
@@ -110,9 +112,11 @@ class Odometry:
         return self.flush()
 
     def flush(self) -> list[FrameStats]:
-        """Settle every held row: a frame has a pose exactly when it is in the trajectory."""
+        """Settle every held row: a frame has a pose exactly when it is in the trajectory, and a
+        frame posed once a new segment initialised is counted in that segment."""
         for row in self._unsettled:
-            row.lost = int(row.frame not in self._posed_frames)
+            row.lost = int(row.frame not in self._segment_of_posed)
+            row.segment = self._segment_of_posed.get(row.frame, row.segment)
         settled, self._unsettled = self._unsettled, []
         return settled
 
@@ -265,8 +269,9 @@ class Odometry:
         T_world_ref = extrapolate_pose(self._last_good, t_reference)
         scale = 1.0
         if len(self._last_good) >= 2:
-            (t0, T0), (t1, T1) = self._last_good[-2], self._last_good[-1]
-            speed = np.linalg.norm(T1[:3, 3] - T0[:3, 3]) / max(t1 - t0, 1e-9)
+            # From the speeds of the last `reattach_speed_window_s`, not one step's (a few
+            # percent of noise): the whole new segment carries this scale.
+            speed = predict_speed(self._last_good, 0.5 * (t_reference + t_current))
             travelled = speed * (t_current - t_reference)
             if travelled > 1e-6:
                 scale = travelled
@@ -290,7 +295,7 @@ class Odometry:
     def _attach(self, segment: Segment, frame_index: int, t: float, kf_id: int, T_kf_cam: np.ndarray) -> None:
         """Record a tracked frame by its pose relative to keyframe `kf_id`."""
         segment.frames.append((frame_index, t, kf_id, T_kf_cam))
-        self._posed_frames.add(frame_index)
+        self._segment_of_posed[frame_index] = segment.index
 
     # --- tracking -----------------------------------------------------------------------------
     def _absolute_pose(
@@ -354,7 +359,9 @@ class Odometry:
 
     def _remember(self, segment: Segment, t: float, T_seg_cam: np.ndarray) -> None:
         self._last_good.append((t, segment.sim3_world_seg.apply_pose(T_seg_cam)))
-        del self._last_good[:-3]
+        window_start = t - self.config.tracking.reattach_speed_window_s
+        while len(self._last_good) > 2 and self._last_good[0][0] < window_start:
+            self._last_good.pop(0)
 
     # --- keyframes ----------------------------------------------------------------------------
     def _maybe_keyframe(self, frame: Frame, ids, bearings, T_seg_cam, grey) -> bool:

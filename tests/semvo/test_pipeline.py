@@ -1,5 +1,6 @@
 """The odometry end to end on a textured cylinder world with exact ground truth (no shared data)."""
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ from semvo.geometry import so3_exp, so3_log
 from semvo.io import Sequence
 from semvo.odometry_data import Keyframe, Segment, frame_poses
 from semvo.pipeline import Odometry, window_problem
-from semvo.pose_math import Sim3, blend_poses
+from semvo.pose_math import Sim3, blend_poses, predict_speed
 from semvo.sim.cylinder import write_cylinder_sequence
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -166,3 +167,55 @@ def test_blend_poses_follows_the_rotation_geodesic():
     np.testing.assert_allclose(so3_log(half[:3, :3]), [0.0, 0.0, 0.3], atol=1e-12)
     np.testing.assert_allclose(half[:3, 3], [1.0, 0.0, 0.0])
     np.testing.assert_allclose(blend_poses(T_a, T_b, 1.0), T_b, atol=1e-12)
+
+
+def test_tracking_loss_starts_a_new_segment_at_the_speed_before(cylinder_sequence):
+    """Frames 30-32 are blank (lens covered): they are lost, and the odometry re-initialises in
+    a second segment attached to the last good pose, moving at the speed before the loss."""
+    sequence = Sequence(cylinder_sequence)
+    covered = range(30, 33)
+    odometry = Odometry(make_config(), sequence.camera)
+    stats = []
+    for frame in sequence:
+        if frame.index in covered:
+            frame = dataclasses.replace(frame, image=np.full_like(frame.image, 128))
+        stats += odometry.step(frame)
+    stats += odometry.flush()
+    result = odometry.result()
+    lost = {row.frame for row in stats if row.lost}
+    assert lost == set(covered)  # the cylinder's texture re-initialises at once
+    assert set(result.frame_indices) == set(range(len(sequence))) - lost
+    segment_of = np.array([stats[i].segment for i in result.frame_indices])
+    assert np.array_equal(segment_of, result.frame_indices > 32)
+    # Local scale (estimated over true step length) next to the loss: the new segment's
+    # matches the old one's. The first segment's last steps set the speed to continue at.
+    truth = sequence.groundtruth.poses_T_world_cam[result.frame_indices, :3, 3]
+    estimate = result.poses_T_world_cam[:, :3, 3]
+    scale = np.linalg.norm(np.diff(estimate, axis=0), axis=1) / np.linalg.norm(np.diff(truth, axis=0), axis=1)
+    before, after = np.median(scale[20:29]), np.median(scale[30:40])  # scale[29]: 29 -> 33
+    assert after == pytest.approx(before, rel=0.1)
+    assert sim3_ate(estimate, truth) / sequence.groundtruth.path_length() < 0.01
+
+
+def test_predict_speed_averages_noise_and_follows_acceleration():
+    rng = np.random.default_rng(4)
+
+    def history(speeds):
+        positions = np.concatenate([[0.0], np.cumsum(np.asarray(speeds) * 0.1)])
+        poses = np.tile(np.eye(4), (len(positions), 1, 1))
+        poses[:, 0, 3] = positions
+        return [(0.1 * k, T) for k, T in enumerate(poses)]
+
+    # Constant 1 m/s with 3% step noise: the mean of 10 steps, about 3x better than the last step.
+    errors, last_step_errors = [], []
+    for _ in range(200):
+        speeds = 1.0 + 0.03 * rng.standard_normal(10)
+        errors.append(predict_speed(history(speeds), 1.5) - 1.0)
+        last_step_errors.append(speeds[-1] - 1.0)
+    assert np.std(errors) < 0.5 * np.std(last_step_errors)
+    # Accelerating at 0.5 m/s^2 (1% noise): the trend, evaluated at t.
+    speeds = 1.0 + 0.5 * (0.1 * np.arange(10) + 0.05) + 0.01 * rng.standard_normal(10)
+    assert predict_speed(history(speeds), 1.5) == pytest.approx(1.75, abs=0.03)
+    # Held at one history span past its end; two poses give their one step.
+    assert predict_speed(history(speeds), 9.0) == pytest.approx(2.0, abs=0.04)
+    assert predict_speed(history([0.7]), 5.0) == pytest.approx(0.7)
