@@ -55,6 +55,14 @@ class TrackerConfig:
     occluders that KLT and the forward-backward check lock onto. 0 turns the check off."""
     ncc_window_px: int = 11
     """Side of the square patch of the appearance check, pixels."""
+    ncc_blur_sigma_px: float = 0.0
+    """The appearance check compares patches of the images smoothed by a Gaussian of this sigma
+    (pixels; 0: unsmoothed). A newborn's first patch is taken at the integer pixel of its
+    corner, the next one bilinearly between pixels, which low-passes it: on fine texture (e.g.
+    near paving) the two then correlate poorly although KLT tracked the corner correctly.
+    Smoothing both first makes the comparison symmetric and less sensitive to sensor noise.
+    Off by default: on simulated robot runs it keeps about 80% of new corners instead of 30%,
+    but ATE and velocity error changed only within their run-to-run spread (9 runs)."""
     fb_threshold_px: float = 1.0
     """Forward-backward check: drop a track whose backward-tracked point misses its origin by more."""
     mask_margin_px: int = 8
@@ -83,6 +91,8 @@ class TrackerConfig:
             raise ValueError("need min_ncc in [-1, 1] and ncc_window_px an odd number >= 3")
         if not 0 <= self.replenish_fraction <= 1:
             raise ValueError(f"replenish_fraction must be in [0, 1], got {self.replenish_fraction}")
+        if self.ncc_blur_sigma_px < 0:
+            raise ValueError(f"ncc_blur_sigma_px must be >= 0, got {self.ncc_blur_sigma_px}")
         if self.derotate_min_deg < 0 or not 0 <= self.derotate_min_response <= 1:
             raise ValueError("need derotate_min_deg >= 0 and derotate_min_response in [0, 1]")
 
@@ -147,6 +157,7 @@ class FeatureTracker:
                         minEigThreshold=cfg.min_eigen)
         self._tracks = Tracks.empty()
         self._grey: np.ndarray | None = None
+        self._ncc_image: np.ndarray | None = None  # _grey as the appearance check sees it
         self._next_id = 0
         self._patch_ids = np.zeros(0, dtype=np.int64)
         self._patch_data = np.zeros((0, self.config.ncc_window_px, self.config.ncc_window_px), np.float32)
@@ -179,6 +190,7 @@ class FeatureTracker:
             the tracks of this frame (survivors first, then newborns, ids increasing).
         """
         grey = self._grey_image(image)
+        ncc_image = self._appearance_image(grey)
         frame = self._tracks.frame + 1
         first = self._grey is None
         polar = self._rotation.polar(grey) if self._rotation is not None else None
@@ -191,8 +203,9 @@ class FeatureTracker:
                 angle, response = self._rotation.between(self._polar, polar)
                 if response >= self.config.derotate_min_response:
                     self.rotation_deg = angle
-            self._tracks = self._advance(self._grey, grey, predicted_pixels, frame)
-        self._grey, self._polar = grey, polar
+            self._tracks = self._advance(self._grey, grey, ncc_image, predicted_pixels, frame)
+        self._set_image(grey, ncc_image)
+        self._polar = polar
         if first or self.needs_replenish():
             self.replenish(avoid=avoid)
         return self._tracks
@@ -210,7 +223,8 @@ class FeatureTracker:
             avoid: optional bool [H, W], pixels where no new corner may be placed.
         """
         if image is not None:
-            self._grey = self._grey_image(image)
+            grey = self._grey_image(image)
+            self._set_image(grey, self._appearance_image(grey))
         if self._grey is None:
             raise RuntimeError("replenish() needs an image before the first track() call")
         new = self.detector.detect(self._grey, existing=self._tracks.pixels, avoid=avoid)
@@ -227,6 +241,14 @@ class FeatureTracker:
             raise ValueError(f"drop has shape {drop.shape}, there are {len(self._tracks)} tracks")
         self._tracks = self._tracks.select(~drop)
         return self._tracks
+
+    def _set_image(self, grey: np.ndarray, ncc_image: np.ndarray) -> None:
+        self._grey, self._ncc_image = grey, ncc_image
+
+    def _appearance_image(self, grey: np.ndarray) -> np.ndarray:
+        """The image the appearance check samples: `grey`, smoothed by ncc_blur_sigma_px."""
+        sigma = self.config.ncc_blur_sigma_px
+        return cv2.GaussianBlur(grey, (0, 0), sigma) if sigma > 0 else grey
 
     def _grey_image(self, image: np.ndarray) -> np.ndarray:
         image = np.asarray(image)
@@ -246,19 +268,25 @@ class FeatureTracker:
         cv2.copyTo(image[roi], self._fill_mask[roi], filled[roi])
         return filled
 
-    def _advance(self, prev_grey: np.ndarray, grey: np.ndarray, predicted: np.ndarray | None,
-                 frame: int) -> Tracks:
+    def _advance(self, prev_grey: np.ndarray, grey: np.ndarray, ncc_image: np.ndarray,
+                 predicted: np.ndarray | None, frame: int) -> Tracks:
+        """Tracks of the previous image `prev_grey` in `grey`; `ncc_image` is `grey` as the
+        appearance check sees it (self._ncc_image is the previous one)."""
         old = self._tracks
         if len(old) == 0:
             self.lost_ids = np.zeros(0, dtype=np.int64)
             return Tracks.empty(frame)
         offset, roi = self._offset, self._roi
         start, derotated = old.pixels, abs(self.rotation_deg) >= self.config.derotate_min_deg > 0
+        prev_ncc = self._ncc_image
         if derotated:
             # Track from the previous image turned into place: same content, windows aligned.
             turn = cv2.getRotationMatrix2D(self._rotation.centre, self.rotation_deg, 1.0)
-            prev_grey = cv2.warpAffine(prev_grey, turn, (prev_grey.shape[1], prev_grey.shape[0]),
-                                       flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            size = (prev_grey.shape[1], prev_grey.shape[0])
+            prev_grey = cv2.warpAffine(prev_grey, turn, size, flags=cv2.INTER_LINEAR,
+                                       borderMode=cv2.BORDER_REPLICATE)
+            prev_ncc = prev_grey if prev_ncc is self._grey else cv2.warpAffine(
+                prev_ncc, turn, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             start = (old.pixels.astype(np.float64) @ turn[:, :2].T + turn[:, 2]).astype(np.float32)
         p0 = (start - offset).reshape(-1, 1, 2)
         prev_roi, cur_roi = prev_grey[roi], grey[roi]
@@ -281,7 +309,7 @@ class FeatureTracker:
         ok &= np.linalg.norm(pb - start, axis=1) <= self.config.fb_threshold_px
         ok &= self._inside(p1, ok)
         if self.config.min_ncc > 0:
-            self._appearance_check(prev_grey, start, grey, old, p1, ok, use_cache=not derotated)
+            self._appearance_check(prev_ncc, start, ncc_image, old, p1, ok, use_cache=not derotated)
         self.lost_ids = old.ids[~ok]
         tracks = old.select(ok)
         tracks.frame = frame

@@ -54,10 +54,11 @@ def test_survivors_carry_their_previous_pixels(pal_camera, scenes):
     assert np.all(np.isnan(tracks.prev_pixels[~matched])) and np.all(tracks.age[~matched] == 0)
 
 
-def test_forward_backward_check_drops_tracks_on_a_changing_occluder(pal_camera, scenes):
+@pytest.mark.parametrize("ncc_blur_sigma_px", [0.0, 1.0])
+def test_forward_backward_check_drops_tracks_on_a_changing_occluder(pal_camera, scenes, ncc_blur_sigma_px):
     texture = scenes.make_texture(seed=2)
     occluder = (slice(10, 70), slice(120, 200))  # rows, cols: a patch in the upper annulus
-    tracker = FeatureTracker(pal_camera, DETECTOR, CONFIG)
+    tracker = FeatureTracker(pal_camera, DETECTOR, TrackerConfig(ncc_blur_sigma_px=ncc_blur_sigma_px))
     image = scenes.warp(texture)[0]
     image[occluder] = scenes.make_texture((60, 80), seed=10)
     first = tracker.track(scenes.masked(image, pal_camera))
@@ -71,6 +72,23 @@ def test_forward_backward_check_drops_tracks_on_a_changing_occluder(pal_camera, 
     assert not np.any(survived[inside])
     assert survived[~inside].mean() > 0.85
     assert set(tracker.lost_ids) >= set(first.ids[inside])
+
+
+def test_smoothed_appearance_check_keeps_corners_on_fine_texture(pal_camera, scenes):
+    """New corners sit on integer pixels; half a pixel later bilinear sampling low-passes their
+    patch. On pixel-fine texture the raw patches then correlate poorly although KLT is right;
+    on smoothed images they match (and a changing occluder is still caught: below)."""
+    texture = scenes.make_texture(seed=3, sigma=0.5)
+    survivors = {}
+    for sigma in (0.0, 1.0):
+        tracker = FeatureTracker(pal_camera, DETECTOR, TrackerConfig(ncc_blur_sigma_px=sigma))
+        first = tracker.track(scenes.masked(scenes.warp(texture)[0], pal_camera))
+        image, matrix = scenes.warp(texture, shift=(0.5, 0.5))
+        tracks = tracker.track(scenes.masked(image, pal_camera))
+        survivors[sigma] = tracks.matched.sum() / len(first)
+        if sigma > 0:
+            assert np.median(errors_against_truth(tracks, matrix, scenes)) < 0.05
+    assert survivors[0.0] < 0.5 and survivors[1.0] > 0.95
 
 
 def test_tracks_leaving_the_valid_mask_are_dropped(pal_camera, scenes):
@@ -161,11 +179,13 @@ def test_rgb_images_and_wrong_sizes(pal_camera, scenes):
         FeatureTracker(pal_camera, DETECTOR, CONFIG).replenish()
 
 
-def test_cached_patches_give_the_same_result(pal_camera, scenes):
+@pytest.mark.parametrize("ncc_blur_sigma_px", [0.0, 1.0])
+def test_cached_patches_give_the_same_result(pal_camera, scenes, ncc_blur_sigma_px):
     """The appearance check keeps each survivor's patch for the next frame; re-sampling it from
     the previous image must give the same tracks."""
     texture = scenes.make_texture(seed=6)
-    cached, fresh = FeatureTracker(pal_camera, DETECTOR, CONFIG), FeatureTracker(pal_camera, DETECTOR, CONFIG)
+    config = TrackerConfig(ncc_blur_sigma_px=ncc_blur_sigma_px)
+    cached, fresh = FeatureTracker(pal_camera, DETECTOR, config), FeatureTracker(pal_camera, DETECTOR, config)
     for k in range(5):
         image = scenes.masked(scenes.warp(texture, 1.5 * k, (0.7 * k, -0.4 * k))[0], pal_camera)
         fresh._patch_ids = fresh._patch_ids[:0]
@@ -183,7 +203,8 @@ def test_pinhole_tracking(pinhole_camera, scenes):
 
 
 @pytest.mark.parametrize("bad", [dict(window_px=20), dict(pyramid_levels=-1), dict(fb_threshold_px=0.0),
-                                 dict(min_ncc=1.5), dict(ncc_window_px=4), dict(replenish_fraction=2.0)])
+                                 dict(min_ncc=1.5), dict(ncc_window_px=4), dict(replenish_fraction=2.0),
+                                 dict(ncc_blur_sigma_px=-1.0)])
 def test_tracker_config_rejects_bad_values(bad):
     with pytest.raises(ValueError):
         TrackerConfig(**bad)
@@ -201,10 +222,13 @@ def test_image_rotation_is_measured_about_the_centre(pal_camera, scenes, angle_d
     assert response > 0.3
 
 
-def test_a_fast_yaw_is_tracked_by_derotating(pal_camera, scenes):
+@pytest.mark.parametrize("ncc_blur_sigma_px", [0.0, 1.0])
+def test_a_fast_yaw_is_tracked_by_derotating(pal_camera, scenes, ncc_blur_sigma_px):
     """12 deg about the axis between two frames: KLT's windows do not rotate, so on its own it
-    lands half a pixel off; from the derotated previous image it is exact."""
-    tracker, first, tracks, matrix = two_frames(pal_camera, scenes, angle_deg=12.0, seed=9)
+    lands half a pixel off; from the derotated previous image it is exact (and its smoothed
+    image, for the appearance check, is derotated too)."""
+    config = TrackerConfig(ncc_blur_sigma_px=ncc_blur_sigma_px)
+    tracker, first, tracks, matrix = two_frames(pal_camera, scenes, angle_deg=12.0, config=config, seed=9)
     errors = errors_against_truth(tracks, matrix, scenes)
     assert tracker.rotation_deg == pytest.approx(-12.0, abs=0.3)
     assert len(errors) >= 0.95 * len(first)
