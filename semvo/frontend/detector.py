@@ -31,7 +31,7 @@ class DetectorConfig:
     """Neighbourhood (px) of the structure tensor (cv2 blockSize)."""
     margin_px: int = 12
     """Erode the camera's valid mask by this many pixels before detecting: keeps the KLT window
-    (21 px) off the annulus edges and the image border, whose static edge would hold a track."""
+    (11 px) off the annulus edges and the image border, whose static edge would hold a track."""
     azimuth_sectors: int = 24
     """Polar buckets (cameras with a centre): sectors over 360 deg of azimuth."""
     radial_rings: int = 3

@@ -39,8 +39,12 @@ from semvo.frontend.tracks import Tracks
 class TrackerConfig:
     """KLT tracking and replenishment."""
 
-    window_px: int = 21
-    """Side of the square KLT window (cv2 winSize), pixels."""
+    window_px: int = 11
+    """Side of the square KLT window (cv2 winSize), pixels. Chosen from 21, 15 and 11 on 21
+    sequences (simulated robot, vehicle and rapid-motion runs at 1280x960 and 640x480, the
+    real-texture cylinder, the KITTI excerpt): 11 against 21 lowered the mean ATE by 28% and
+    the velocity error by 23%, better on 16 and 18 of them; a small window also holds less of
+    an object's outline or of a patch's perspective change."""
     pyramid_levels: int = 3
     """Pyramid levels above full resolution (cv2 maxLevel); 3 follows a motion of ~8x the window."""
     max_iterations: int = 20

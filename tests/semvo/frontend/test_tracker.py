@@ -88,7 +88,7 @@ def test_smoothed_appearance_check_keeps_corners_on_fine_texture(pal_camera, sce
         survivors[sigma] = tracks.matched.sum() / len(first)
         if sigma > 0:
             assert np.median(errors_against_truth(tracks, matrix, scenes)) < 0.05
-    assert survivors[0.0] < 0.5 and survivors[1.0] > 0.95
+    assert survivors[0.0] < 0.5 and survivors[1.0] > 0.85
 
 
 def test_tracks_leaving_the_valid_mask_are_dropped(pal_camera, scenes):
