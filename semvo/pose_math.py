@@ -69,7 +69,8 @@ def predict_speed(history: list[tuple[float, np.ndarray]], t: float) -> float:
     if len(speeds) < 4:
         return mean
     midpoints = 0.5 * (times[1:] + times[:-1])
-    offsets = midpoints - np.sum(midpoints * dt) / np.sum(dt)
+    centre = float(np.sum(midpoints * dt) / np.sum(dt))
+    offsets = midpoints - centre
     spread = max(float(np.sum(dt * offsets**2)), 1e-12)
     slope = float(np.sum(dt * offsets * speeds)) / spread
     residuals = speeds - mean - slope * offsets
@@ -77,7 +78,6 @@ def predict_speed(history: list[tuple[float, np.ndarray]], t: float) -> float:
     slope_error = np.sqrt(noise_variance * np.sum(dt**2 * offsets**2)) / spread
     if abs(slope) <= 3.0 * slope_error:
         return mean
-    centre = float(np.sum(midpoints * dt) / np.sum(dt))
     predicted = mean + slope * (min(t, times[-1] + (times[-1] - times[0])) - centre)
     return predicted if predicted > 0 else mean
 

@@ -168,4 +168,3 @@ def path_obstructions(world: World, positions_world: np.ndarray, clearance_m: fl
         inside &= (low[None, :, 2] < z + 0.3) & (high[None, :, 2] > 0.2)
         blocked.extend(start + np.flatnonzero(inside.any(axis=1)))
     return np.asarray(blocked, np.int64)
-
