@@ -40,13 +40,15 @@ class TrackerConfig:
     """KLT tracking and replenishment."""
 
     window_px: int = 11
-    """Side of the square KLT window (cv2 winSize), pixels. Chosen from 21, 15 and 11 on 21
-    sequences (simulated robot, vehicle and rapid-motion runs at 1280x960 and 640x480, the
-    real-texture cylinder, the KITTI excerpt): 11 against 21 lowered the mean ATE by 28% and
-    the velocity error by 23%, better on 16 and 18 of them; a small window also holds less of
-    an object's outline or of a patch's perspective change."""
-    pyramid_levels: int = 3
-    """Pyramid levels above full resolution (cv2 maxLevel); 3 follows a motion of ~8x the window."""
+    """Side of the square KLT window (cv2 winSize), pixels. A small window holds less of an
+    object's outline or of a patch's perspective change. Chosen on 21 sequences (simulated
+    robot, vehicle and rapid-motion runs at 1280x960 and 640x480, the real-texture cylinder,
+    the KITTI excerpt): 11 px with 4 pyramid levels against 21 px with 3 lowered the mean ATE
+    by 31% and the velocity error by 19%, better on 16 of 21 in each."""
+    pyramid_levels: int = 4
+    """Pyramid levels above full resolution (cv2 maxLevel): KLT follows motions up to about
+    window_px * 2**pyramid_levels / 2 pixels (88 px; fast shaking moves a PAL image ~40 px per
+    frame, and 3 levels with an 11 px window lost track there)."""
     max_iterations: int = 20
     """KLT iterations per pyramid level, at most."""
     epsilon_px: float = 0.03
