@@ -77,7 +77,7 @@ def test_forward_backward_check_drops_tracks_on_a_changing_occluder(pal_camera, 
 def test_smoothed_appearance_check_keeps_corners_on_fine_texture(pal_camera, scenes):
     """New corners sit on integer pixels; half a pixel later bilinear sampling low-passes their
     patch. On pixel-fine texture the raw patches then correlate poorly although KLT is right;
-    on smoothed images they match (and a changing occluder is still caught: below)."""
+    on smoothed images they match (and a changing occluder is still caught: above)."""
     texture = scenes.make_texture(seed=3, sigma=0.5)
     survivors = {}
     for sigma in (0.0, 1.0):
