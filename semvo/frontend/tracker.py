@@ -210,8 +210,7 @@ class FeatureTracker:
                 if response >= self.config.derotate_min_response:
                     self.rotation_deg = angle
             self._tracks = self._advance(self._grey, grey, ncc_image, predicted_pixels, frame)
-        self._set_image(grey, ncc_image)
-        self._polar = polar
+        self._grey, self._ncc_image, self._polar = grey, ncc_image, polar
         if first or self.needs_replenish():
             self.replenish(avoid=avoid)
         return self._tracks
@@ -229,8 +228,8 @@ class FeatureTracker:
             avoid: optional bool [H, W], pixels where no new corner may be placed.
         """
         if image is not None:
-            grey = self._grey_image(image)
-            self._set_image(grey, self._appearance_image(grey))
+            self._grey = self._grey_image(image)
+            self._ncc_image = self._appearance_image(self._grey)
         if self._grey is None:
             raise RuntimeError("replenish() needs an image before the first track() call")
         new = self.detector.detect(self._grey, existing=self._tracks.pixels, avoid=avoid)
@@ -247,9 +246,6 @@ class FeatureTracker:
             raise ValueError(f"drop has shape {drop.shape}, there are {len(self._tracks)} tracks")
         self._tracks = self._tracks.select(~drop)
         return self._tracks
-
-    def _set_image(self, grey: np.ndarray, ncc_image: np.ndarray) -> None:
-        self._grey, self._ncc_image = grey, ncc_image
 
     def _appearance_image(self, grey: np.ndarray) -> np.ndarray:
         """The image the appearance check samples: `grey`, smoothed by ncc_blur_sigma_px."""
@@ -291,8 +287,11 @@ class FeatureTracker:
             size = (prev_grey.shape[1], prev_grey.shape[0])
             prev_grey = cv2.warpAffine(prev_grey, turn, size, flags=cv2.INTER_LINEAR,
                                        borderMode=cv2.BORDER_REPLICATE)
-            prev_ncc = prev_grey if prev_ncc is self._grey else cv2.warpAffine(
-                prev_ncc, turn, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            if self.config.ncc_blur_sigma_px > 0:
+                prev_ncc = cv2.warpAffine(prev_ncc, turn, size, flags=cv2.INTER_LINEAR,
+                                          borderMode=cv2.BORDER_REPLICATE)
+            else:
+                prev_ncc = prev_grey
             start = (old.pixels.astype(np.float64) @ turn[:, :2].T + turn[:, 2]).astype(np.float32)
         p0 = (start - offset).reshape(-1, 1, 2)
         prev_roi, cur_roi = prev_grey[roi], grey[roi]
