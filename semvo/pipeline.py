@@ -94,6 +94,10 @@ class Odometry:
         self._previous_t: float | None = None
         self._segment_of_posed: dict[int, int] = {}  # frame index -> segment that holds its pose
         self._avoid: np.ndarray | None = None  # this frame's detection mask from the class policy
+        # Tracks of classes that can move, kept while the geometry shows them static
+        # (policy_verifies_motion): their ids, by the latest verdict, and those caught moving.
+        self._movable_ids: set[int] = set()
+        self._caught_moving: set[int] = set()
 
     # --- the stream ---------------------------------------------------------------------------
     def step(self, frame: Frame) -> list[FrameStats]:
@@ -128,10 +132,13 @@ class Odometry:
         ids = tracks.ids
         bearings = self.camera.unproject(tracks.pixels.astype(np.float64))
         gate = self.gate.update(tracks, frame.semantics)
+        caught = self._note_movable(ids, gate)
         if self.config.semantics.release_rejected_tracks:
             # Rejected for good: give their share of the feature budget to usable corners.
-            self.tracker.remove(gate.inconsistent | gate.dropped_by_policy)
-        usable = gate.usable & np.all(np.isfinite(bearings), axis=1)
+            self.tracker.remove(gate.inconsistent | gate.dropped_by_policy | caught)
+            self._caught_moving.difference_update(ids[caught].tolist())
+        usable_by_semantics = gate.usable & ~caught
+        usable = usable_by_semantics & np.all(np.isfinite(bearings), axis=1)
         ids, bearings = ids[usable], bearings[usable]
         inliers, keyframe, lost, pose = 0, False, True, None
         self._inlier_ids = self._outlier_ids = np.zeros(0, np.int64)
@@ -143,7 +150,9 @@ class Odometry:
             lost = pose is None
             if not lost:
                 keyframe = self._maybe_keyframe(frame, ids, bearings, pose, grey)
-        self.last_info = self._frame_info(frame, tracks, gate.usable, pose if not lost else None, keyframe)
+        self.last_info = self._frame_info(
+            frame, tracks, usable_by_semantics, pose if not lost else None, keyframe
+        )
         if self.state is State.TRACKING and self.tracker.needs_replenish():
             self.tracker.replenish(grey, avoid=self._avoid)
         self.frames_processed += 1
@@ -153,12 +162,30 @@ class Odometry:
             frame.t,
             int(len(tracks.ids)),
             int(inliers),
-            int(gate.rejected),
+            int(gate.rejected + caught.sum()),
             int(keyframe),
             int(lost),
             max(len(self.segments) - 1, 0),
             round((time.perf_counter() - started) * 1000, 3),
         )
+
+    def _note_movable(self, ids: np.ndarray, gate) -> np.ndarray:
+        """Update the movable set from this frame's verdict; bool [N], the tracks caught moving."""
+        if gate.on_probation.any() or self._movable_ids:
+            self._movable_ids.difference_update(ids[gate.usable & ~gate.on_probation].tolist())
+            self._movable_ids.update(ids[gate.on_probation].tolist())
+        if not self._caught_moving:
+            return np.zeros(len(ids), dtype=bool)
+        return np.isin(ids, np.fromiter(self._caught_moving, np.int64))
+
+    def _catch_moving(self, segment: Segment, track_id: int) -> bool:
+        """A movable track's landmark disagreed with the geometry: drop it and the track for good."""
+        if track_id not in self._movable_ids:
+            return False
+        segment.points_seg.pop(track_id, None)
+        self._movable_ids.discard(track_id)
+        self._caught_moving.add(track_id)
+        return True
 
     def _predict_pixels(self, t: float) -> np.ndarray | None:
         """Where the current tracks should land, rotated by the constant-velocity prediction:
@@ -347,6 +374,8 @@ class Odometry:
         limit = self.config.tracking.landmark_max_outlier_frames
         for track_id in mapped_ids[~inlier_mask]:
             track_id = int(track_id)
+            if self._catch_moving(segment, track_id):
+                continue
             self._outlier_counts[track_id] = self._outlier_counts.get(track_id, 0) + 1
             if self._outlier_counts[track_id] >= limit:
                 segment.points_seg.pop(track_id, None)
@@ -458,7 +487,7 @@ class Odometry:
             by_id = {kf.kf_id: kf for kf in (*anchors, *window)}
             outliers = result.outlier_observations
             for (kf_id, track_id, _), outlier in zip(problem.observations, outliers, strict=True):
-                if outlier:
+                if outlier and not self._catch_moving(segment, track_id):
                     by_id[kf_id].observations.pop(track_id, None)
         # Keyframes leaving the window are final: they and their relative pose enter the pose graph.
         while segment.final_keyframes < len(segment.keyframes) - len(window):

@@ -14,7 +14,10 @@ observations the track is marked inconsistent for good.
 
 Class policy. A track whose reference class (the class at the pixel when the reference was
 taken, or in `PolicyMode.WINDOW` any class of the reference set) is in `drop_classes` (default:
-the dynamic classes of the table, and sky) is dropped.
+the dynamic classes of the table, and sky) is dropped. With `policy_verifies_motion`, a track
+of a *dynamic* class in that list is not dropped at once but put on probation (`on_probation`):
+the odometry uses it while the geometry agrees that it is static and drops it for good at its
+first RANSAC outlier frame, so parked cars keep serving while moving ones go.
 
 Call `update` once per frame on the tracker's tracks; calling it again in the same frame (e.g.
 after a keyframe replenishment) only reads labels for the tracks not yet labelled that frame.
@@ -65,6 +68,17 @@ class SemanticGateConfig:
     share of the feature budget goes to the classes that are kept. Off by default: on the
     simulated campus-dynamic runs it changed ATE and velocity error only within their
     run-to-run spread."""
+    policy_verifies_motion: bool = False
+    """With the class policy on, tracks of the dynamic classes in `drop_classes` are put on
+    probation instead of being dropped (`GateResult.on_probation`): the odometry uses them
+    while their landmark agrees with the geometry, and drops the track for good at the first
+    frame its landmark is a RANSAC or bundle-adjustment outlier (other landmarks get
+    `landmark_max_outlier_frames` and may be mapped again). Static classes in the list (sky)
+    are still dropped at once. Class ids tell what *can* move; this lets the geometry tell what
+    does, so parked cars (near, static, high-parallax structure) keep serving. Off by default:
+    on 12 simulated campus-dynamic seeds (71-82, 500 frames) the whole gate with it had 13%
+    less velocity error std than without it but 39% more ATE (against the gate off: -5% and
+    +11%)."""
 
     def __post_init__(self):
         if self.window_px < 0:
@@ -84,16 +98,20 @@ class GateResult:
     inconsistent: bool [N], rejected by label consistency this frame (switch on).
     dropped_by_policy: bool [N], rejected by the class policy (switch on).
     rejected: number of tracks rejected by semantics this frame.
+    on_probation: bool [N], usable, but of a dynamic class that the policy keeps only while the
+        geometry shows it static (`policy_verifies_motion`).
     """
 
     usable: np.ndarray
     inconsistent: np.ndarray
     dropped_by_policy: np.ndarray
     rejected: int
+    on_probation: np.ndarray
 
     @classmethod
     def pass_all(cls, n: int) -> GateResult:
-        return cls(np.ones(n, dtype=bool), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), 0)
+        nothing = np.zeros(n, dtype=bool)
+        return cls(np.ones(n, dtype=bool), nothing, nothing.copy(), 0, nothing.copy())
 
 
 def _single_class(sets: np.ndarray) -> np.ndarray:
@@ -161,9 +179,16 @@ class SemanticGate:
         self.drop_names = tuple(names)
         self._drop_label = np.zeros(256, dtype=bool)
         self._drop_bits = np.uint64(0)
+        self._probation_label = np.zeros(256, dtype=bool)  # dropped classes that can move
+        self._drop_static_bits = np.uint64(0)
         for name in names:
-            self._drop_label[class_table[name].id] = True
-            self._drop_bits |= self.bit_of_label[class_table[name].id]
+            cls = class_table[name]
+            self._drop_label[cls.id] = True
+            self._drop_bits |= self.bit_of_label[cls.id]
+            if cls.dynamic:
+                self._probation_label[cls.id] = True
+            else:
+                self._drop_static_bits |= self.bit_of_label[cls.id]
 
     def update(self, tracks: Tracks, labels_annular: np.ndarray | None) -> GateResult:
         """Read this frame's labels for the tracks, update their semantic state, give the verdict.
@@ -230,10 +255,16 @@ class SemanticGate:
         dropped = np.zeros(n, dtype=bool)
         if self.config.consistency:
             inconsistent = tracks.inconsistent | ~tracks.pair_ok
+        probation = np.zeros(n, dtype=bool)
         if self.config.class_policy:
             if self.config.policy_mode is PolicyMode.WINDOW:
                 dropped = (tracks.ref_set & self._drop_bits) != 0
+                movable = dropped & ((tracks.ref_set & self._drop_static_bits) == 0)
             else:
                 dropped = self._drop_label[tracks.ref_label]
+                movable = self._probation_label[tracks.ref_label]
+            if self.config.policy_verifies_motion:
+                probation = movable
+                dropped = dropped & ~movable
         rejected = inconsistent | dropped
-        return GateResult(~rejected, inconsistent, dropped, int(rejected.sum()))
+        return GateResult(~rejected, inconsistent, dropped, int(rejected.sum()), probation & ~rejected)

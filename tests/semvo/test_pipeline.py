@@ -8,13 +8,16 @@ import pytest
 from sequence_factory import texture_panorama
 
 from semvo.backend import WindowConfig, optimize_window
-from semvo.config import KeyframeConfig, make_config
+from semvo.camera import load_calibration
+from semvo.classes import ClassTable
+from semvo.config import KeyframeConfig, make_config, with_semantics
 from semvo.geometry import so3_exp, so3_log
-from semvo.io import Sequence
-from semvo.odometry_data import Keyframe, Segment, frame_poses
+from semvo.io import Frame, Sequence
+from semvo.io.images import read_image
+from semvo.odometry_data import Keyframe, Segment, TrackState, frame_poses
 from semvo.pipeline import Odometry, window_problem
 from semvo.pose_math import Sim3, blend_poses, predict_speed
-from semvo.sim.cylinder import write_cylinder_sequence
+from semvo.sim.cylinder import CylinderWorld, smooth_path_T_world_cam, write_cylinder_sequence
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 CALIB_640 = REPO_ROOT / "sequences" / "calib" / "semvo_pal_640x480.yaml"
@@ -219,3 +222,77 @@ def test_predict_speed_averages_noise_and_follows_acceleration():
     # Held at one history span past its end; two poses give their one step.
     assert predict_speed(history(speeds), 9.0) == pytest.approx(2.0, abs=0.04)
     assert predict_speed(history([0.7]), 5.0) == pytest.approx(0.7)
+
+
+def cylinder_with_cars(panorama: np.ndarray, camera, frames: int = 60, radius_m: float = 12.0,
+                       slide_columns_per_frame: int = 1):
+    """Frames of the cylinder world with two 'car' patches of the wall, labelled in `semantics`
+    (the rest is 'building'): columns 1700-2040 stay put (a parked car), columns 170-510 of
+    time 0 slide along the wall by `slide_columns_per_frame` a frame, their texture with them
+    (one column a frame is 0.37 m/s at 12 m: a car pulling out, slow enough to be mapped).
+    Yields (Frame, bool [2, H, W] moving / parked pixels, T_world_cam)."""
+    classes = ClassTable.load()
+    width = panorama.shape[1]
+    valid = camera.valid_mask()
+    bearings_cam = camera.bearing_grid()[valid]
+    times = np.arange(frames) / 10.0
+    rng = np.random.default_rng(0)
+    for index, (t, T_world_cam) in enumerate(zip(times, smooth_path_T_world_cam(times), strict=True)):
+        shift = slide_columns_per_frame * index
+        directions = bearings_cam @ T_world_cam[:3, :3].T
+        origins = np.broadcast_to(T_world_cam[:3, 3], directions.shape)
+        colours, ranges = CylinderWorld(panorama, radius_m).trace(origins, directions)
+        hits = origins + ranges[:, None] * directions
+        columns = (-np.arctan2(hits[:, 1], hits[:, 0]) % (2 * np.pi)) / (2 * np.pi) * width
+        moving = (columns - 170 - shift) % width < 340
+        parked = (columns >= 1700) & (columns < 2040)
+        rolled = CylinderWorld(np.roll(panorama, shift, axis=1), radius_m)
+        colours[moving] = rolled.trace(origins[moving], directions[moving])[0]
+        image = np.zeros((camera.height, camera.width, 3), np.uint8)
+        image[valid] = np.clip(colours + rng.normal(0, 2.0, colours.shape), 0, 255).astype(np.uint8)
+        labels = np.full((camera.height, camera.width), 255, np.uint8)
+        labels[valid] = np.where(moving | parked, classes["car"].id, classes["building"].id)
+        masks = np.zeros((2, camera.height, camera.width), bool)
+        masks[0][valid], masks[1][valid] = moving, parked
+        yield Frame(index, float(t), image, Path(f"{index:06d}.png"), labels), masks, T_world_cam
+
+
+@pytest.mark.slow
+def test_class_policy_that_verifies_motion_keeps_a_parked_car_and_not_a_moving_one(tmp_path):
+    """With `policy_verifies_motion`, a parked car's tracks serve the pose as with the gate off,
+    while the class policy alone drops them; a moving car's landmarks are dropped for good at
+    their first disagreement with the geometry, so it yields fewer RANSAC outliers and inliers."""
+    camera = load_calibration(CALIB_640)
+    panorama = read_image(texture_panorama(tmp_path / "panorama.png"))
+    frames = list(cylinder_with_cars(panorama, camera))
+    truth = np.array([T for _, _, T in frames])[:, :3, 3]
+    verify = {"semantics": {"gate": {"policy_verifies_motion": True}}}
+    configs = {
+        "none": with_semantics(make_config(), "none"),
+        "policy": with_semantics(make_config(), "gt", "policy"),
+        "verify": with_semantics(make_config("default", verify), "gt", "policy"),
+    }
+    states = {}
+    for name, config in configs.items():
+        odometry = Odometry(config, camera)
+        counts = np.zeros((2, len(TrackState)), int)  # moving / parked car pixels x track state
+        for frame, masks, _ in frames:
+            odometry.step(frame if name != "none" else dataclasses.replace(frame, semantics=None))
+            info = odometry.last_info
+            if frame.index >= 10:  # after the initialisation
+                x, y = np.rint(info.pixels).astype(int).T
+                for car in range(2):
+                    counts[car] += np.bincount(info.states[masks[car][y, x]], minlength=len(TrackState))
+        odometry.flush()
+        result = odometry.result()
+        assert len(result.frame_indices) == len(frames)
+        ate = sim3_ate(result.poses_T_world_cam[:, :3, 3], truth[result.frame_indices])
+        assert ate / np.sum(np.linalg.norm(np.diff(truth, axis=0), axis=1)) < 0.01
+        states[name] = counts
+    moving, parked = 0, 1
+    inlier, outlier, rejected = TrackState.INLIER, TrackState.OUTLIER, TrackState.REJECTED_BY_SEMANTICS
+    assert states["policy"][parked, inlier] == 0 and states["policy"][parked, rejected] > 0
+    assert states["verify"][parked, inlier] >= 0.8 * states["none"][parked, inlier] > 500
+    assert states["verify"][moving, rejected] > 0  # caught moving, dropped for good
+    assert states["verify"][moving, outlier] < 0.5 * states["none"][moving, outlier]
+    assert states["verify"][moving, inlier] < states["none"][moving, inlier]

@@ -151,6 +151,31 @@ def test_class_policy_drops_dynamic_classes_and_sky(class_table):
     assert off.update(start(pixels), labels).usable.all()
 
 
+def test_policy_that_verifies_motion_puts_movable_classes_on_probation(class_table):
+    """Dynamic classes are kept on probation (the odometry's geometry decides), sky is still
+    dropped; in WINDOW mode a set touching a static dropped class is dropped."""
+    labels = np.full((120, 160), ROAD, dtype=np.uint8)
+    labels[:30] = SKY
+    labels[60:90, 20:60] = CAR
+    labels[30:38, 100:140] = CAR  # a car against the sky
+    pixels = [[40.0, 75.0], [80.0, 100.0], [80.0, 10.0], [120.0, 31.0], [20.0, 75.0]]
+    # car, road, sky, car/sky silhouette, car/road silhouette (window sets)
+    verify = SemanticGate(SemanticGateConfig(policy_verifies_motion=True, consistency=False), class_table)
+    result = verify.update(start(pixels), labels)
+    np.testing.assert_array_equal(result.usable, [True, True, False, True, True])
+    np.testing.assert_array_equal(result.on_probation, [True, False, False, True, True])
+    np.testing.assert_array_equal(result.dropped_by_policy, [False, False, True, False, False])
+    assert result.rejected == 1
+    window = SemanticGate(SemanticGateConfig(policy_verifies_motion=True, consistency=False,
+                                             policy_mode="window"), class_table)
+    result = window.update(start(pixels), labels)
+    np.testing.assert_array_equal(result.usable, [True, True, False, False, True])
+    np.testing.assert_array_equal(result.on_probation, [True, False, False, False, True])
+    # Probation is the policy's: with the policy off, or verification off, nobody is on it.
+    for config in (SemanticGateConfig(policy_verifies_motion=True, class_policy=False), SemanticGateConfig()):
+        assert not SemanticGate(config, class_table).update(start(pixels), labels).on_probation.any()
+
+
 def test_policy_modes_at_a_silhouette(class_table):
     labels = split_labels(50)
     label_mode = SemanticGate(SemanticGateConfig(consistency=False), class_table)
