@@ -11,7 +11,9 @@ relabelled `person` (where the scenario's render is nearer than the twin's). The
 - none, consistency, policy, both: the odometry with the gate off, each part, and `--semantics gt`;
 - oracle: `--semantics files` on the oracle labels with the whole gate and only `person` dropped,
   i.e. perfect knowledge of what moves (parked cars are kept);
-- static twin: the twin with the gate off, as if every agent were removed from the world.
+- static twin: the twin with the gate off, as if every agent were removed from the world;
+- on request (`--variants`), the whole gate with one opt-in option: `verify`
+  (semantics.gate.policy_verifies_motion) or `guided` (semantics.gate.policy_guides_detection).
 
 It prints ATE % (Sim3, of the path length) and velocity error std (m/s) per seed, and their
 means with the change against none. When the static twin is hardly better than none, the
@@ -31,6 +33,8 @@ import numpy as np
 from odometry import print_table  # this folder's odometry benchmark
 
 VARIANTS = ["none", "consistency", "policy", "both", "oracle", "static twin"]
+GATE_OPTIONS = {"verify": "policy_verifies_motion", "guided": "policy_guides_detection"}
+"""Extra variants: `--semantics gt` with the whole gate and this opt-in gate option on."""
 
 
 def moving_agent_mask(depth_scene_m: np.ndarray, depth_twin_m: np.ndarray) -> np.ndarray:
@@ -83,6 +87,9 @@ def run_variant(variant: str, scene: Path, twin: Path, oracle: Path, out: Path) 
         path, config = scene, with_semantics(make_config(), "none")
     elif variant == "static twin":
         path, config = twin, with_semantics(make_config(), "none")
+    elif variant in GATE_OPTIONS:
+        option = make_config("default", {"semantics": {"gate": {GATE_OPTIONS[variant]: True}}})
+        path, config = scene, with_semantics(option, "gt", "both")
     elif variant == "oracle":
         only_movers = make_config("default", {"semantics": {"gate": {"drop_classes": ["person"]}}})
         path, config = scene, with_semantics(only_movers, "files", "both", semantics_dir=str(oracle))
@@ -101,6 +108,9 @@ def main(argv=None) -> int:
     parser.add_argument("--resolution", type=int, nargs=2, default=[1280, 960], metavar=("W", "H"))
     parser.add_argument("--cache", type=Path, default=Path("runs/semantic_bound"),
                         help="where sequences, oracle labels and runs are kept")
+    parser.add_argument("--variants", nargs="+", default=VARIANTS, choices=[*VARIANTS, *GATE_OPTIONS],
+                        metavar="VARIANT", help=f"what to run (default: all of {', '.join(VARIANTS)}; "
+                        f"also {', '.join(GATE_OPTIONS)}); none is always run, as the reference")
     args = parser.parse_args(argv)
 
     from semvo.errors import SemvoError
@@ -117,14 +127,15 @@ def main(argv=None) -> int:
         return 1
     twin_scenario = dataclasses.replace(scenario, name=f"{scenario.name}-static-twin", agents=AgentDensity())
     resolution = (args.resolution[0], args.resolution[1])
-    rows, figures = [], {variant: [] for variant in VARIANTS}
+    variants = ["none", *(v for v in args.variants if v != "none")]
+    rows, figures = [], {variant: [] for variant in variants}
     for seed in args.seeds:
         tag = f"{scenario.name}-{seed}-{args.frames}-{resolution[0]}x{resolution[1]}"
         scene = render(scenario, seed, args.frames, resolution, args.cache / tag)
         twin = render(twin_scenario, seed, args.frames, resolution, args.cache / f"{tag}-static-twin")
         oracle, share = write_oracle_labels(scene, twin, args.cache / f"{tag}-oracle-labels")
         row = {"seed": seed, "moving share": share}
-        for variant in VARIANTS:
+        for variant in variants:
             print(f"seed {seed}: {variant} ...", file=sys.stderr, flush=True)
             summary = run_variant(variant, scene, twin, oracle, args.cache / "runs" / f"{tag}-{variant}")
             ate, velocity = summary["ape_trans_rmse_pct"], summary["velocity_err_std"]
@@ -133,12 +144,12 @@ def main(argv=None) -> int:
         rows.append(row)
     print(f"{scenario.name}, {args.frames} frames at {resolution[0]}x{resolution[1]}: "
           "ATE % / velocity error std m/s (moving share: of the image's pixels)")
-    print_table(rows, ["seed", "moving share", *VARIANTS])
+    print_table(rows, ["seed", "moving share", *variants])
     print()
     base_ate = statistics.mean(f[0] for f in figures["none"])
     base_velocity = statistics.mean(f[1] for f in figures["none"])
     means = []
-    for variant in VARIANTS:
+    for variant in variants:
         ate = statistics.mean(f[0] for f in figures[variant])
         velocity = statistics.mean(f[1] for f in figures[variant])
         means.append({
