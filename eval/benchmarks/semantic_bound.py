@@ -16,9 +16,10 @@ relabelled `person` (where the scenario's render is nearer than the twin's). The
   (semantics.gate.policy_verifies_motion) or `guided` (semantics.gate.policy_guides_detection).
 
 It prints ATE % (Sim3, of the path length) and velocity error std (m/s) per seed, and their
-means with the change against none. When the static twin is hardly better than none, the
-agents do not limit the accuracy and no gate can gain much there. This is a script, not part
-of the `eval` package: it runs semvo.
+means with the change against none and its 90% paired bootstrap interval over the seeds
+(eval.paired; with 3-6 seeds it is still too narrow, so read it as the least uncertainty).
+When the static twin is hardly better than none, the agents do not limit the accuracy and no
+gate can gain much there. This is a script, not part of the `eval` package: it runs semvo.
 """
 
 from __future__ import annotations
@@ -98,6 +99,18 @@ def run_variant(variant: str, scene: Path, twin: Path, oracle: Path, out: Path) 
     return run_sequence(Sequence(path), config, out, quiet=True)
 
 
+def _change(values: list[float], reference: list[float]) -> str:
+    """'-20% [-42%, +17%]': the change of the mean against the reference, with its 90% paired
+    bootstrap interval when there are 2 seeds or more."""
+    from eval.paired import change_of_means
+
+    change = statistics.mean(values) / statistics.mean(reference) - 1
+    if len(values) < 2:
+        return f"{100 * change:+.0f}%"
+    paired = change_of_means(values, reference)
+    return f"{100 * change:+.0f}% [{100 * paired.low:+.0f}%, {100 * paired.high:+.0f}%]"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -146,21 +159,18 @@ def main(argv=None) -> int:
           "ATE % / velocity error std m/s (moving share: of the image's pixels)")
     print_table(rows, ["seed", "moving share", *variants])
     print()
-    base_ate = statistics.mean(f[0] for f in figures["none"])
-    base_velocity = statistics.mean(f[1] for f in figures["none"])
     means = []
     for variant in variants:
-        ate = statistics.mean(f[0] for f in figures[variant])
-        velocity = statistics.mean(f[1] for f in figures[variant])
-        means.append({
-            "variant": variant,
-            "mean ATE %": ate,
-            "vs none": f"{100 * (ate / base_ate - 1):+.0f}%",
-            "mean vel err std": velocity,
-            "vs none ": f"{100 * (velocity / base_velocity - 1):+.0f}%",
-            "worst tracked": min(f[2] for f in figures[variant]),
-        })
-    print_table(means, ["variant", "mean ATE %", "vs none", "mean vel err std", "vs none ", "worst tracked"])
+        row = {"variant": variant, "worst tracked": min(f[2] for f in figures[variant])}
+        for k, name in ((0, "ATE %"), (1, "vel err std")):
+            row[f"mean {name}"] = statistics.mean(f[k] for f in figures[variant])
+            row[f"{name} vs none"] = _change(
+                [f[k] for f in figures[variant]], [f[k] for f in figures["none"]])
+        means.append(row)
+    print_table(means, ["variant", "mean ATE %", "ATE % vs none", "mean vel err std",
+                        "vel err std vs none", "worst tracked"])
+    if len(args.seeds) > 1:
+        print("(vs none: change of the mean, and its 90% paired bootstrap interval over the seeds)")
     return 0
 
 
