@@ -241,17 +241,19 @@ class Odometry:
 
     # --- initialisation -----------------------------------------------------------------------
     def _initialise(self, frame: Frame, ids: np.ndarray, bearings: np.ndarray) -> int:
-        """Try the two-view initialisation against the oldest pending frame; returns its
-        essential-matrix inlier count on success, else 0."""
+        """Try the two-view initialisation against the oldest pending frame that still shares
+        `min_tracks` tracks with this one (the longest baseline there is); returns its
+        essential-matrix inlier count on success, else 0. Older pending frames are kept: once
+        the map exists they are resectioned like the frames between the two views."""
         config = self.config.init
         self._pending.append(_Pending(frame.index, frame.t, ids, bearings))
         if len(self._pending) > config.max_wait_frames:
             self._pending.pop(0)
-        reference = self._pending[0]
-        common, ref_at, cur_at = np.intersect1d(reference.ids, ids, return_indices=True)
-        if len(self._pending) < 2 or len(common) < config.min_tracks:
-            if len(common) < config.min_tracks and len(self._pending) > 1:
-                self._pending = [self._pending[-1]]
+        for reference in self._pending[:-1]:
+            common, ref_at, cur_at = np.intersect1d(reference.ids, ids, return_indices=True)
+            if len(common) >= config.min_tracks:
+                break
+        else:
             return 0
         b_ref, b_cur = reference.bearings[ref_at], bearings[cur_at]
         rng = np.random.default_rng(self.config.seed + frame.index)
@@ -280,7 +282,7 @@ class Odometry:
             )
             self._attach(segment, pending.frame_index, pending.t, keyframe.kf_id, np.eye(4))
         self._optimise_window(segment)
-        self._resection_pending(segment)
+        self._resection_pending(segment, [p for p in self._pending[:-1] if p is not reference])
         self._pending = []
         self.state = State.TRACKING
         self._lost_streak = 0
@@ -306,10 +308,11 @@ class Odometry:
                 scale = self.segments[-1].sim3_world_seg.scale
         return Sim3(scale, T_world_ref[:3, :3], T_world_ref[:3, 3])
 
-    def _resection_pending(self, segment: Segment) -> None:
-        """Poses of the frames seen between the two initial keyframes, from the new map."""
+    def _resection_pending(self, segment: Segment, pending_frames: list[_Pending]) -> None:
+        """Poses of the frames seen while initialising (other than the two initial keyframes),
+        from the new map."""
         first, last = segment.keyframes[0], segment.keyframes[-1]
-        for pending in self._pending[1:-1]:
+        for pending in pending_frames:
             T_seg_cam = self._absolute_pose(
                 segment, pending.frame_index, pending.ids, pending.bearings, first.T_seg_cam
             )[0]

@@ -200,6 +200,32 @@ def test_tracking_loss_starts_a_new_segment_at_the_speed_before(cylinder_sequenc
     assert sim3_ate(estimate, truth) / sequence.groundtruth.path_length() < 0.01
 
 
+def test_initialisation_keeps_the_frames_whose_tracks_outlive_the_first_reference(cylinder_sequence):
+    """While it waits for parallax, the initialisation loses the first frame's tracks (a 90 deg
+    sector of the image is blank in frames 1-12, a different one each frame). It moves its
+    reference to the oldest frame that still shares enough tracks, and once the map exists
+    poses every frame that can be resectioned: only the first frames, whose tracks all died,
+    are lost (moving the reference to the newest frame instead lost frames 0-11)."""
+    sequence = Sequence(cylinder_sequence)
+    camera = sequence.camera
+    rows, cols = np.mgrid[0 : camera.height, 0 : camera.width]
+    azimuth_deg = np.degrees(np.arctan2(rows - camera.center[1], cols - camera.center[0])) % 360
+    odometry = Odometry(make_config(), camera)
+    stats = []
+    for frame in sequence:
+        if 1 <= frame.index <= 12:
+            image = frame.image.copy()
+            image[(azimuth_deg - 40.0 * (frame.index - 1)) % 360 < 90] = 128
+            frame = dataclasses.replace(frame, image=image)
+        stats += odometry.step(frame)
+    stats += odometry.flush()
+    lost = [row.frame for row in stats if row.lost]
+    assert lost == list(range(len(lost))) and len(lost) <= 9
+    result = odometry.result()
+    truth = sequence.groundtruth.poses_T_world_cam[result.frame_indices, :3, 3]
+    assert sim3_ate(result.poses_T_world_cam[:, :3, 3], truth) / sequence.groundtruth.path_length() < 0.01
+
+
 def test_predict_speed_averages_noise_and_follows_acceleration():
     rng = np.random.default_rng(4)
 
