@@ -76,9 +76,9 @@ class SemanticGateConfig:
     `landmark_max_outlier_frames` and may be mapped again). Static classes in the list (sky)
     are still dropped at once. Class ids tell what *can* move; this lets the geometry tell what
     does, so parked cars (near, static, high-parallax structure) keep serving. Off by default:
-    on 12 simulated campus-dynamic seeds (71-82, 500 frames) the whole gate with it had 13%
-    less velocity error std than without it but 39% more ATE (against the gate off: -5% and
-    +11%)."""
+    on 12 simulated campus-dynamic seeds (71-82, 500 frames) the whole gate with it had 12%
+    less velocity error std than without it but 30% more ATE (against the gate off: -5% and
+    +3%)."""
 
     def __post_init__(self):
         if self.window_px < 0:
