@@ -27,7 +27,7 @@ from semvo.backend import WindowProblem, optimize_window
 from semvo.camera import Camera
 from semvo.classes import ClassTable
 from semvo.config import KeyframeConfig, OdometryConfig
-from semvo.frontend import DetectorConfig, FeatureTracker, SemanticGate
+from semvo.frontend import DetectorConfig, FeatureTracker, GateResult, SemanticGate
 from semvo.geometry import (
     RansacOptions,
     estimate_absolute_pose,
@@ -169,8 +169,9 @@ class Odometry:
             round((time.perf_counter() - started) * 1000, 3),
         )
 
-    def _note_movable(self, ids: np.ndarray, gate) -> np.ndarray:
-        """Update the movable set from this frame's verdict; bool [N], the tracks caught moving."""
+    def _note_movable(self, ids: np.ndarray, gate: GateResult) -> np.ndarray:
+        """Update the movable set from this frame's verdict on the tracks `ids` [N]; returns
+        bool [N], the tracks caught moving earlier (to be dropped)."""
         if gate.on_probation.any() or self._movable_ids:
             self._movable_ids.difference_update(ids[gate.usable & ~gate.on_probation].tolist())
             self._movable_ids.update(ids[gate.on_probation].tolist())

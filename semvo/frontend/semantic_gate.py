@@ -16,8 +16,8 @@ Class policy. A track whose reference class (the class at the pixel when the ref
 taken, or in `PolicyMode.WINDOW` any class of the reference set) is in `drop_classes` (default:
 the dynamic classes of the table, and sky) is dropped. With `policy_verifies_motion`, a track
 of a *dynamic* class in that list is not dropped at once but put on probation (`on_probation`):
-the odometry uses it while the geometry agrees that it is static and drops it for good at its
-first RANSAC outlier frame, so parked cars keep serving while moving ones go.
+the odometry uses it while the geometry agrees that it is static and drops it for good the first
+time its landmark is an outlier, so parked cars keep serving while moving ones go.
 
 Call `update` once per frame on the tracker's tracks; calling it again in the same frame (e.g.
 after a keyframe replenishment) only reads labels for the tracks not yet labelled that frame.
