@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from eval.paired import change_of_means
 from semvo.config import GATE_PARTS, OdometryConfig, SemanticsMode, make_config, with_semantics
 from semvo.errors import SemvoError
 from semvo.io import Sequence
@@ -331,18 +332,44 @@ def format_results(rows: list[dict]) -> str:
             "| variant | ATE % | vel err std m/s | change in ATE vs none | change in vel err std vs none |",
             "|---|---|---|---|---|",
         ]
-        means = {}
-        for variant in ("none", "consistency", "policy", "both"):
-            picked = [row for row in dynamic if row["variant"] == variant]
-            if picked:
-                means[variant] = [
-                    np.mean([row.get(key) or np.nan for row in picked])
-                    for key in ("ape_trans_rmse_pct", "velocity_err_std")
-                ]
-        for variant, (ate, verr) in means.items():
-            base_ate, base_verr = means.get("none", (None, None))
-            lines.append(
-                f"| {variant} | {ate:.3f} | {verr:.4f} | {_change(ate, base_ate)} | "
-                f"{_change(verr, base_verr)} |"
-            )
+        keys = ("ape_trans_rmse_pct", "velocity_err_std")
+        by_variant = {
+            variant: {
+                row["sequence"]: [row.get(key) for key in keys]
+                for row in dynamic
+                if row["variant"] == variant
+            }
+            for variant in ("none", "consistency", "policy", "both")
+        }
+        reference = by_variant["none"]
+        for variant, figures in by_variant.items():
+            if not figures:
+                continue
+            means = [
+                np.mean([f[k] if f[k] is not None else np.nan for f in figures.values()]) for k in range(2)
+            ]
+            paired = [seq for seq in figures if seq in reference]
+            changes = [
+                _paired_change([figures[seq][k] for seq in paired], [reference[seq][k] for seq in paired])
+                for k in range(2)
+            ]
+            lines.append(f"| {variant} | {means[0]:.3f} | {means[1]:.4f} | {changes[0]} | {changes[1]} |")
+        if len(reference) >= 2:
+            lines += [
+                "",
+                f"Changes: of the mean over the {len(reference)} sequences, with the 90% paired bootstrap "
+                "interval over them (`eval.paired`; with this few it is too narrow, so read it as the "
+                "least uncertainty there is).",
+            ]
     return "\n".join(lines) + "\n"
+
+
+def _paired_change(values: list, reference: list) -> str:
+    """'+1.7% [-20%, +31%]': the change of the mean, with its paired interval from 2 pairs on."""
+    if not values or any(v is None or not np.isfinite(v) for v in [*values, *reference]):
+        return "n/a"
+    change = _change(float(np.mean(values)), float(np.mean(reference)))
+    if len(values) < 2 or change == "n/a":
+        return change
+    interval = change_of_means(values, reference)
+    return f"{change} [{100 * interval.low:+.0f}%, {100 * interval.high:+.0f}%]"

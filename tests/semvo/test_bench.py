@@ -53,3 +53,28 @@ def test_kitti_excerpt_accuracy(shared_data_dir, tmp_path):
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["tracked_fraction"] >= 0.95
     assert summary["ape_trans_rmse_pct"] <= 0.5
+
+
+def test_results_mean_over_dynamic_sequences_with_paired_intervals():
+    """The summary of `semvo bench`: means over the sequences with moving agents that every variant
+    tracked, and each change against none with its paired interval."""
+    from semvo.bench import format_results
+
+    rows = []
+    for sequence, none_ate in (("dyn-a", 0.1), ("dyn-b", 0.3), ("dyn-c", 0.2)):
+        for variant, factor in (("none", 1.0), ("both", 0.5)):
+            rows.append({"sequence": sequence, "variant": variant, "dynamic": True, "tracked_fraction": 1.0,
+                         "ape_trans_rmse_pct": none_ate * factor, "velocity_err_std": 0.02})
+    rows.append({"sequence": "static", "variant": "none", "dynamic": False, "tracked_fraction": 1.0,
+                 "ape_trans_rmse_pct": 5.0, "velocity_err_std": 1.0})
+    rows += [{"sequence": "lost", "variant": variant, "dynamic": True, "tracked_fraction": fraction,
+              "ape_trans_rmse_pct": 9.0, "velocity_err_std": 1.0}
+             for variant, fraction in (("none", 1.0), ("both", 0.5))]
+    report = format_results(rows)
+    assert "left out of the mean below" in report and "lost" in report
+    lines = {line.split(" | ")[0]: line for line in report.splitlines() if line.startswith("| none |")
+             or line.startswith("| both |")}
+    assert lines["| none"] == "| none | 0.200 | 0.0200 | +0.0% [+0%, +0%] | +0.0% [+0%, +0%] |"
+    # Halved on every sequence: -50%, and the interval has no width (the factor never varies).
+    assert lines["| both"] == "| both | 0.100 | 0.0200 | -50.0% [-50%, -50%] | +0.0% [+0%, +0%] |"
+    assert "90% paired bootstrap interval" in report and "3 sequences" in report
