@@ -188,7 +188,33 @@ def format_report(results: dict, means: dict, mode: SemanticsMode, plotted: set[
                 "",
             ]
     lines += [f"## Mean over {len(results)} sequence(s)", ""] + _table(means) + [""]
+    if len(results) >= 2:
+        lines += _paired_table(results)
     return "\n".join(lines)
+
+
+PAIRED_METRICS = [("ape_trans_rmse_pct", "ATE %"), ("velocity_err_std", "vel err std m/s")]
+
+
+def _paired_table(results: dict[str, dict[str, dict]]) -> list[str]:
+    """Each variant's change of the mean against none over the sequences that ran both, with
+    its 90% paired bootstrap interval: how far the mean's change can be trusted."""
+    lines = [
+        "Change of the mean against `none`, with its 90% paired bootstrap interval over the sequences "
+        "(`eval.paired`; with few sequences it is too narrow, so read it as the least uncertainty):",
+        "",
+        "| variant | " + " | ".join(label for _, label in PAIRED_METRICS) + " |",
+        "|---" * (len(PAIRED_METRICS) + 1) + "|",
+    ]
+    variants = sorted({v for runs in results.values() for v in runs} - {"none"}, key=VARIANTS.index)
+    for variant in variants:
+        paired = [runs for runs in results.values() if variant in runs and "none" in runs]
+        cells = [
+            _paired_change([r[variant].get(key) for r in paired], [r["none"].get(key) for r in paired])
+            for key, _ in PAIRED_METRICS
+        ]
+        lines.append(f"| {variant} | " + " | ".join(cells) + " |")
+    return lines + [""]
 
 
 def git_commit(repo: Path) -> str:

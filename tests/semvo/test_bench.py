@@ -78,3 +78,18 @@ def test_results_mean_over_dynamic_sequences_with_paired_intervals():
     # Halved on every sequence: -50%, and the interval has no width (the factor never varies).
     assert lines["| both"] == "| both | 0.100 | 0.0200 | -50.0% [-50%, -50%] | +0.0% [+0%, +0%] |"
     assert "90% paired bootstrap interval" in report and "3 sequences" in report
+
+
+def test_compare_report_over_several_sequences_gives_paired_intervals():
+    from semvo.bench import _means, format_report
+    from semvo.config import SemanticsMode
+
+    results = {
+        name: {"none": {"ape_trans_rmse_pct": ate, "velocity_err_std": 0.02},
+               "both": {"ape_trans_rmse_pct": 0.5 * ate, "velocity_err_std": None}}
+        for name, ate in (("a", 0.1), ("b", 0.4))
+    }
+    report = format_report(results, _means(results), SemanticsMode.GT, set())
+    assert "| both | -50.0% [-50%, -50%] | n/a |" in report  # a missing figure gives no interval
+    single = {"a": results["a"]}
+    assert "paired bootstrap" not in format_report(single, _means(single), SemanticsMode.GT, set())
