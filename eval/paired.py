@@ -71,3 +71,15 @@ def change_of_means(
     widen = np.sqrt(len(values) / (len(values) - 1))
     low, high = change + widen * (low - change), change + widen * (high - change)
     return PairedChange(change, float(low), float(high), level)
+
+
+def format_change(values, reference, digits: int = 0) -> str:
+    """'-20% [-43%, +19%]': the change of the mean in percent (`digits` decimals), with its 90%
+    paired interval from 2 pairs on (`change_of_means`); just the change for one pair."""
+    values = np.asarray(values, dtype=np.float64)
+    reference = np.asarray(reference, dtype=np.float64)
+    change = 100 * (values.mean() / reference.mean() - 1)
+    if len(values) < 2:
+        return f"{change:+.{digits}f}%"
+    paired = change_of_means(values, reference)
+    return f"{change:+.{digits}f}% [{100 * paired.low:+.0f}%, {100 * paired.high:+.0f}%]"

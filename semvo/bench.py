@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from eval.paired import change_of_means
+from eval.paired import format_change
 from semvo.config import GATE_PARTS, OdometryConfig, SemanticsMode, make_config, with_semantics
 from semvo.errors import SemvoError
 from semvo.io import Sequence
@@ -391,11 +391,10 @@ def format_results(rows: list[dict]) -> str:
 
 
 def _paired_change(values: list, reference: list) -> str:
-    """'+1.7% [-20%, +31%]': the change of the mean, with its paired interval from 2 pairs on."""
+    """'+1.7% [-20%, +31%]': the change of the mean, with its paired interval from 2 pairs on;
+    n/a when a figure is missing or the reference's mean is not positive."""
     if not values or any(v is None or not np.isfinite(v) for v in [*values, *reference]):
         return "n/a"
-    change = _change(float(np.mean(values)), float(np.mean(reference)))
-    if len(values) < 2 or change == "n/a":
-        return change
-    interval = change_of_means(values, reference)
-    return f"{change} [{100 * interval.low:+.0f}%, {100 * interval.high:+.0f}%]"
+    if not np.mean(reference) > 0:
+        return "n/a"
+    return format_change(values, reference, digits=1)

@@ -99,18 +99,6 @@ def run_variant(variant: str, scene: Path, twin: Path, oracle: Path, out: Path) 
     return run_sequence(Sequence(path), config, out, quiet=True)
 
 
-def _change(values: list[float], reference: list[float]) -> str:
-    """'-20% [-42%, +17%]': the change of the mean against the reference, with its 90% paired
-    bootstrap interval when there are 2 seeds or more."""
-    from eval.paired import change_of_means
-
-    change = statistics.mean(values) / statistics.mean(reference) - 1
-    if len(values) < 2:
-        return f"{100 * change:+.0f}%"
-    paired = change_of_means(values, reference)
-    return f"{100 * change:+.0f}% [{100 * paired.low:+.0f}%, {100 * paired.high:+.0f}%]"
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -126,6 +114,7 @@ def main(argv=None) -> int:
                         f"also {', '.join(GATE_OPTIONS)}); none is always run, as the reference")
     args = parser.parse_args(argv)
 
+    from eval.paired import format_change
     from semvo.errors import SemvoError
     from semvo.sim.scenarios import get_scenario
     from semvo.sim.traffic import AgentDensity
@@ -164,7 +153,7 @@ def main(argv=None) -> int:
         row = {"variant": variant, "worst tracked": min(f[2] for f in figures[variant])}
         for k, name in ((0, "ATE %"), (1, "vel err std")):
             row[f"mean {name}"] = statistics.mean(f[k] for f in figures[variant])
-            row[f"{name} vs none"] = _change(
+            row[f"{name} vs none"] = format_change(
                 [f[k] for f in figures[variant]], [f[k] for f in figures["none"]])
         means.append(row)
     print_table(means, ["variant", "mean ATE %", "ATE % vs none", "mean vel err std",

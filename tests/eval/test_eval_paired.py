@@ -51,3 +51,10 @@ def test_is_reproducible_from_its_seed() -> None:
 def test_refuses_what_it_cannot_compare(values, reference, kwargs, message) -> None:
     with pytest.raises(ValueError, match=message):
         change_of_means(values, reference, **kwargs)
+
+
+def test_format_change_gives_the_interval_from_two_pairs_on() -> None:
+    from eval.paired import format_change
+
+    assert format_change([0.8, 1.6], [1.0, 2.0]) == "-20% [-20%, -20%]"
+    assert format_change([0.5], [1.0], digits=1) == "-50.0%"
