@@ -67,7 +67,8 @@ class SemanticGateConfig:
     at once (on the dropped classes; in WINDOW mode also within `window_px` of them), so their
     share of the feature budget goes to the classes that are kept. Off by default: on the
     simulated campus-dynamic runs it changed ATE and velocity error only within their
-    run-to-run spread."""
+    run-to-run spread (12 seeds, 71-82: -10% and -3% against the gate off, 90% intervals
+    [-35%, +29%] and [-13%, +7%])."""
     policy_verifies_motion: bool = False
     """With the class policy on, tracks of the dynamic classes in `drop_classes` are put on
     probation instead of being dropped (`GateResult.on_probation`): the odometry uses them
