@@ -208,11 +208,7 @@ def _paired_table(results: dict[str, dict[str, dict]]) -> list[str]:
     ]
     variants = sorted({v for runs in results.values() for v in runs} - {"none"}, key=VARIANTS.index)
     for variant in variants:
-        paired = [runs for runs in results.values() if variant in runs and "none" in runs]
-        cells = [
-            _paired_change([r[variant].get(key) for r in paired], [r["none"].get(key) for r in paired])
-            for key, _ in PAIRED_METRICS
-        ]
+        cells = [_paired_change(results, variant, key) for key, _ in PAIRED_METRICS]
         lines.append(f"| {variant} | " + " | ".join(cells) + " |")
     return lines + [""]
 
@@ -358,28 +354,19 @@ def format_results(rows: list[dict]) -> str:
             "| variant | ATE % | vel err std m/s | change in ATE vs none | change in vel err std vs none |",
             "|---|---|---|---|---|",
         ]
-        keys = ("ape_trans_rmse_pct", "velocity_err_std")
-        by_variant = {
-            variant: {
-                row["sequence"]: [row.get(key) for key in keys]
-                for row in dynamic
-                if row["variant"] == variant
-            }
-            for variant in ("none", "consistency", "policy", "both")
-        }
-        reference = by_variant["none"]
-        for variant, figures in by_variant.items():
-            if not figures:
+        by_sequence: dict[str, dict[str, dict]] = {}
+        for row in dynamic:
+            by_sequence.setdefault(row["sequence"], {})[row["variant"]] = row
+        for variant in ("none", "consistency", "policy", "both"):
+            picked = [runs[variant] for runs in by_sequence.values() if variant in runs]
+            if not picked:
                 continue
-            means = [
-                np.mean([f[k] if f[k] is not None else np.nan for f in figures.values()]) for k in range(2)
-            ]
-            paired = [seq for seq in figures if seq in reference]
-            changes = [
-                _paired_change([figures[seq][k] for seq in paired], [reference[seq][k] for seq in paired])
-                for k in range(2)
-            ]
-            lines.append(f"| {variant} | {means[0]:.3f} | {means[1]:.4f} | {changes[0]} | {changes[1]} |")
+            cells = [
+                f"{np.mean([row.get(key) if row.get(key) is not None else np.nan for row in picked]):{fmt}}"
+                for key, fmt in (("ape_trans_rmse_pct", ".3f"), ("velocity_err_std", ".4f"))
+            ] + [_paired_change(by_sequence, variant, key) for key, _ in PAIRED_METRICS]
+            lines.append(f"| {variant} | " + " | ".join(cells) + " |")
+        reference = [runs for runs in by_sequence.values() if "none" in runs]
         if len(reference) >= 2:
             lines += [
                 "",
@@ -390,9 +377,13 @@ def format_results(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _paired_change(values: list, reference: list) -> str:
-    """'+1.7% [-20%, +31%]': the change of the mean, with its paired interval from 2 pairs on;
-    n/a when a figure is missing or the reference's mean is not positive."""
+def _paired_change(results: dict[str, dict[str, dict]], variant: str, key: str) -> str:
+    """'+1.7% [-20%, +31%]': the change of `variant`'s mean `key` against none's over the
+    sequences of `results` ({sequence: {variant: metrics}}) that ran both, with its paired
+    interval from 2 pairs on; n/a when a figure is missing or none's mean is not positive."""
+    paired = [runs for runs in results.values() if variant in runs and "none" in runs]
+    values = [runs[variant].get(key) for runs in paired]
+    reference = [runs["none"].get(key) for runs in paired]
     if not values or any(v is None or not np.isfinite(v) for v in [*values, *reference]):
         return "n/a"
     if not np.mean(reference) > 0:
