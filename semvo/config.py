@@ -160,7 +160,10 @@ PRESETS: dict[str, dict] = {
         "tracking": {"ransac_max_iterations": 600},
     },
 }
-"""Named presets: overrides of the defaults (`semvo run --preset NAME`)."""
+"""Named presets: overrides of the defaults (`semvo run --preset NAME`). `accurate` is for
+offline runs: on 18 simulated campus-dynamic seeds (71-88, 500 frames at 1280x960, gate off) its
+velocity error std was 26% lower than the default's (90% interval [-41%, -9%]) and its ATE 8%
+lower ([-28%, +19%]), at 28 instead of 42 frames/s (1280x960, 2 cores, 2026-12-15)."""
 
 
 def make_config(

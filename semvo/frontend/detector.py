@@ -21,7 +21,10 @@ class DetectorConfig:
     """Shi-Tomasi corner detection with bucketing."""
 
     max_features: int = 300
-    """Number of tracks the detector fills up to (existing tracks count)."""
+    """Number of tracks the detector fills up to (existing tracks count). More tracks give a
+    smoother trajectory at a cost in speed: 600 instead of 300 lowered the velocity error std by
+    34% on 18 simulated campus-dynamic runs (1280x960, gate off) but ran at 27.5 instead of
+    41.9 frames/s (2 cores; README, Results)."""
     min_distance_px: float = 20.0
     """Minimum distance between two features, and between a new feature and an existing track."""
     quality_level: float = 0.005
