@@ -50,6 +50,19 @@ class InitConfig:
     """Triangulated points (positive depth along both rays, enough angle) needed."""
     max_wait_frames: int = 40
     """After this many frames without initialising, the reference frame moves forward."""
+    max_references: int = 3
+    """Reference frames tried per frame, longest baseline first: the oldest waiting frame that
+    shares `min_tracks` tracks, then ones halfway and three quarters of the way to the newest.
+    A long baseline is the most accurate, but its tracks have drifted the longest, and in a
+    turn among moving agents it may never gather `min_inliers`: on simulated campus-dynamic
+    seed 85 (turning 4 deg a frame, 5% of the image moving) the oldest reference failed for 38
+    frames and 9 frames were lost; with 3 tries it initialised 33 frames earlier and lost 2.
+    Runs whose oldest reference succeeds are unchanged (33 of 36 runs of 18 seeds, and every
+    `semvo bench` figure); 1 disables it."""
+
+    def __post_init__(self):
+        if self.max_references < 1:
+            raise ValueError(f"max_references must be >= 1, got {self.max_references}")
 
 
 @dataclass(frozen=True)

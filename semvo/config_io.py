@@ -97,7 +97,10 @@ def update(config, overrides: dict, where: str = "config"):
             changes[key] = update(current, value, f"{where}.{key}")
         else:
             changes[key] = _convert(value, hints[key], f"{where}.{key}")
-    return dataclasses.replace(config, **changes)
+    try:
+        return dataclasses.replace(config, **changes)
+    except ValueError as exc:  # a value out of range, caught by the dataclass's own check
+        raise ConfigError(f"{where}: {exc}") from exc
 
 
 def load_overrides(path: str | Path) -> dict:

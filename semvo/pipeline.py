@@ -243,34 +243,26 @@ class Odometry:
     # --- initialisation -----------------------------------------------------------------------
     def _initialise(self, frame: Frame, ids: np.ndarray, bearings: np.ndarray) -> int:
         """Try the two-view initialisation against the oldest pending frame that still shares
-        `min_tracks` tracks with this one (the longest baseline there is); returns its
-        essential-matrix inlier count on success, else 0. Older pending frames are kept: once
-        the map exists they are resectioned like the frames between the two views."""
+        `min_tracks` tracks with this one (the longest baseline there is), then, if that fails,
+        against up to `max_references - 1` younger ones; returns the essential-matrix inlier
+        count on success, else 0. Older pending frames are kept: once the map exists they are
+        resectioned like the frames between the two views."""
         config = self.config.init
         self._pending.append(_Pending(frame.index, frame.t, ids, bearings))
         if len(self._pending) > config.max_wait_frames:
             self._pending.pop(0)
-        for reference in self._pending[:-1]:
-            common, ref_at, cur_at = np.intersect1d(reference.ids, ids, return_indices=True)
-            if len(common) >= config.min_tracks:
+        shared = [(reference, *np.intersect1d(reference.ids, ids, return_indices=True))
+                  for reference in self._pending[:-1]]
+        candidates = [item for item in shared if len(item[1]) >= config.min_tracks]
+        # Oldest first, then halfway, three quarters, ... of the way to the newest.
+        picks = sorted({int(len(candidates) * (1.0 - 0.5**k)) for k in range(config.max_references)})
+        for pick in picks if candidates else []:
+            two_view = self._two_view(frame, *candidates[pick])
+            if two_view is not None:
                 break
         else:
             return 0
-        b_ref, b_cur = reference.bearings[ref_at], bearings[cur_at]
-        rng = np.random.default_rng(self.config.seed + frame.index)
-        relative = estimate_essential(b_ref, b_cur, self.ransac, rng, config.min_parallax_deg)
-        if relative.degenerate or relative.inliers.sum() < config.min_inliers:
-            return 0
-        T_cur_ref = relative.T_cam2_cam1
-        poses_T_seg_cam = np.stack([np.eye(4), invert_transform(T_cur_ref)])
-        inlier_ids = common[relative.inliers]
-        triangulated = triangulate(
-            np.stack([b_ref[relative.inliers], b_cur[relative.inliers]]),
-            poses_T_seg_cam,
-            self.config.keyframes.min_triangulation_angle_deg,
-        )
-        if triangulated.valid.sum() < config.min_landmarks:
-            return 0
+        reference, relative, inlier_ids, poses_T_seg_cam, triangulated = two_view
         segment = Segment(len(self.segments), self._attach_segment(reference.t, frame.t))
         self.segments.append(segment)
         for track_id, point in zip(
@@ -289,6 +281,27 @@ class Odometry:
         self._lost_streak = 0
         self._outlier_counts = {}
         return int(relative.inliers.sum())
+
+    def _two_view(self, frame: Frame, reference: _Pending, common: np.ndarray, ref_at: np.ndarray,
+                  cur_at: np.ndarray):
+        """The two-view geometry of `reference` and this frame from their `common` tracks:
+        (reference, essential result, inlier track ids, the two T_seg_cam [2, 4, 4], the
+        triangulation), or None when it is degenerate or has too few inliers or points."""
+        config = self.config.init
+        b_ref, b_cur = reference.bearings[ref_at], self._pending[-1].bearings[cur_at]
+        rng = np.random.default_rng(self.config.seed + frame.index)
+        relative = estimate_essential(b_ref, b_cur, self.ransac, rng, config.min_parallax_deg)
+        if relative.degenerate or relative.inliers.sum() < config.min_inliers:
+            return None
+        poses_T_seg_cam = np.stack([np.eye(4), invert_transform(relative.T_cam2_cam1)])
+        triangulated = triangulate(
+            np.stack([b_ref[relative.inliers], b_cur[relative.inliers]]),
+            poses_T_seg_cam,
+            self.config.keyframes.min_triangulation_angle_deg,
+        )
+        if triangulated.valid.sum() < config.min_landmarks:
+            return None
+        return reference, relative, common[relative.inliers], poses_T_seg_cam, triangulated
 
     def _attach_segment(self, t_reference: float, t_current: float) -> Sim3:
         """World <- segment similarity: the first segment defines the world; a later one starts at

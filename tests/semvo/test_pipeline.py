@@ -226,6 +226,46 @@ def test_initialisation_keeps_the_frames_whose_tracks_outlive_the_first_referenc
     assert sim3_ate(result.poses_T_world_cam[:, :3, 3], truth) / sequence.groundtruth.path_length() < 0.01
 
 
+def test_initialisation_tries_a_shorter_baseline_when_the_longest_fails():
+    """Two-view initialisation on bearings of a synthetic world (the camera moving 0.1 m a
+    frame among points 5-15 m away): 95% of the tracks of the oldest waiting frame are wrong, so
+    the longest baseline has too few essential inliers. Trying a younger
+    reference (`init.max_references`) initialises within a few frames, and the frames older
+    than that reference are resectioned; trying only the oldest waits until it is pushed out."""
+    rng = np.random.default_rng(11)
+    directions = rng.normal(size=(400, 3))
+    ranges_m = rng.uniform(5, 15, (400, 1))
+    points_world = directions / np.linalg.norm(directions, axis=1, keepdims=True) * ranges_m
+    ids = np.arange(400)
+    camera = load_calibration(CALIB_640)
+
+    def bearings_at(index: int) -> np.ndarray:
+        rays = points_world - np.array([0.1 * index, 0.0, 0.0])
+        if index == 0:  # 95% of the oldest frame's tracks are wrong (e.g. they jumped)
+            wrong = rng.random(400) < 0.95
+            rays[wrong] = rng.normal(size=(int(wrong.sum()), 3))
+        return rays / np.linalg.norm(rays, axis=1, keepdims=True)
+
+    frames = [Frame(index, 0.1 * index, np.zeros((1, 1), np.uint8), Path(f"{index}.png"))
+              for index in range(14)]
+    observations = [bearings_at(frame.index) for frame in frames]
+
+    def first_success(max_references: int) -> tuple[int | None, Odometry]:
+        odometry = Odometry(make_config("default", {"init": {"max_references": max_references}}), camera)
+        for frame, bearings in zip(frames, observations, strict=True):
+            if odometry._initialise(frame, ids, bearings):
+                return frame.index, odometry
+        return None, odometry
+
+    initialised_at, odometry = first_success(3)
+    assert initialised_at is not None and initialised_at <= 10, initialised_at
+    segment = odometry.segments[0]
+    assert segment.keyframes[0].frame_index > 0  # a younger reference than frame 0
+    posed = sorted(index for index, *_ in segment.frames)
+    assert posed == list(range(posed[0], initialised_at + 1)) and posed[0] <= 1
+    assert first_success(1)[0] is None
+
+
 def test_predict_speed_averages_noise_and_follows_acceleration():
     rng = np.random.default_rng(4)
 

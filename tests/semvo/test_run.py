@@ -97,3 +97,10 @@ def test_misspelled_config_key_is_an_error(sequence, tmp_path):
     (tmp_path / "c.yaml").write_text("tracking:\n  min_inlier: 5\n")
     result = semvo("run", sequence, "--out", tmp_path / "run", "--config", tmp_path / "c.yaml")
     assert result.returncode == 1 and "unknown key(s) min_inlier" in result.stderr
+
+
+def test_out_of_range_config_value_is_a_one_line_error(sequence, tmp_path):
+    (tmp_path / "c.yaml").write_text("detector:\n  max_features: 0\n")
+    result = semvo("run", sequence, "--out", tmp_path / "run", "--config", tmp_path / "c.yaml")
+    assert result.returncode == 1 and "c.yaml.detector: max_features must be >= 1" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
