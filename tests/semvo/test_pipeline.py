@@ -229,9 +229,9 @@ def test_initialisation_keeps_the_frames_whose_tracks_outlive_the_first_referenc
 def test_initialisation_tries_a_shorter_baseline_when_the_longest_fails():
     """Two-view initialisation on bearings of a synthetic world (the camera moving 0.1 m a
     frame among points 5-15 m away): 95% of the tracks of the oldest waiting frame are wrong, so
-    the longest baseline has too few essential inliers. Trying a younger
-    reference (`init.max_references`) initialises within a few frames, and the frames older
-    than that reference are resectioned; trying only the oldest waits until it is pushed out."""
+    the longest baseline has too few essential inliers. Trying younger references
+    (`init.max_references`) initialises within a few frames, and the frames older than the
+    reference are resectioned; trying only the oldest waits until it is pushed out."""
     rng = np.random.default_rng(11)
     directions = rng.normal(size=(400, 3))
     ranges_m = rng.uniform(5, 15, (400, 1))
