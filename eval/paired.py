@@ -78,8 +78,7 @@ def format_change(values, reference, digits: int = 0) -> str:
     paired interval from 2 pairs on (`change_of_means`); just the change for one pair."""
     values = np.asarray(values, dtype=np.float64)
     reference = np.asarray(reference, dtype=np.float64)
-    change = 100 * (values.mean() / reference.mean() - 1)
     if len(values) < 2:
-        return f"{change:+.{digits}f}%"
+        return f"{100 * (values.mean() / reference.mean() - 1):+.{digits}f}%"
     paired = change_of_means(values, reference)
-    return f"{change:+.{digits}f}% [{100 * paired.low:+.0f}%, {100 * paired.high:+.0f}%]"
+    return f"{100 * paired.change:+.{digits}f}% [{100 * paired.low:+.0f}%, {100 * paired.high:+.0f}%]"

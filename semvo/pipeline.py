@@ -257,7 +257,9 @@ class Odometry:
         # Oldest first, then halfway, three quarters, ... of the way to the newest.
         picks = sorted({int(len(candidates) * (1.0 - 0.5**k)) for k in range(config.max_references)})
         for pick in picks if candidates else []:
-            two_view = self._two_view(frame, *candidates[pick])
+            reference, common, ref_at, cur_at = candidates[pick]
+            two_view = self._two_view(frame.index, reference, common, reference.bearings[ref_at],
+                                      bearings[cur_at])
             if two_view is not None:
                 break
         else:
@@ -282,14 +284,14 @@ class Odometry:
         self._outlier_counts = {}
         return int(relative.inliers.sum())
 
-    def _two_view(self, frame: Frame, reference: _Pending, common: np.ndarray, ref_at: np.ndarray,
-                  cur_at: np.ndarray):
-        """The two-view geometry of `reference` and this frame from their `common` tracks:
-        (reference, essential result, inlier track ids, the two T_seg_cam [2, 4, 4], the
-        triangulation), or None when it is degenerate or has too few inliers or points."""
+    def _two_view(self, frame_index: int, reference: _Pending, common: np.ndarray,
+                  b_ref: np.ndarray, b_cur: np.ndarray):
+        """The two-view geometry of `reference` and frame `frame_index` from the bearings
+        [M, 3] of their `common` tracks [M] in each: (reference, essential result, inlier track
+        ids, the two T_seg_cam [2, 4, 4], the triangulation), or None when it is degenerate or
+        has too few inliers or points."""
         config = self.config.init
-        b_ref, b_cur = reference.bearings[ref_at], self._pending[-1].bearings[cur_at]
-        rng = np.random.default_rng(self.config.seed + frame.index)
+        rng = np.random.default_rng(self.config.seed + frame_index)
         relative = estimate_essential(b_ref, b_cur, self.ransac, rng, config.min_parallax_deg)
         if relative.degenerate or relative.inliers.sum() < config.min_inliers:
             return None
