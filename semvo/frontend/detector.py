@@ -4,6 +4,10 @@ For a camera with a centre (OCamCalib / PAL, annular images) the buckets are pol
 sectors x radial rings over the valid annulus, so features cover every direction around the
 axis and every elevation band. For a pinhole camera they are a regular grid. Each bucket gets
 at most its share of `max_features`, minus the tracks already in it.
+
+By default the corners are searched on the image halved once (`detect_level`), which costs a
+quarter of a full-resolution search (3 instead of 10 ms at 1280x960), and then refined at full
+resolution to subpixel positions (`subpixel`); KLT tracks them at full resolution.
 """
 
 from __future__ import annotations
@@ -43,6 +47,13 @@ class DetectorConfig:
     """Grid buckets (pinhole cameras): columns."""
     grid_rows: int = 6
     """Grid buckets: rows."""
+    detect_level: int = 1
+    """Detect on the image halved this many times (a Gaussian pyramid level; 0: full
+    resolution), with min_distance_px scaled along, and place the corners back at full
+    resolution, where KLT tracks them. The corner search costs ~4x less per level."""
+    subpixel: bool = True
+    """Refine the corners at full resolution (cv2.cornerSubPix, a window of 2**detect_level + 1
+    pixels each side): a corner found on a coarse level lies up to a few pixels off."""
 
     def __post_init__(self):
         if self.max_features < 1:
@@ -55,6 +66,8 @@ class DetectorConfig:
             raise ValueError("margin_px must be >= 0 and block_size an odd number >= 3")
         if min(self.azimuth_sectors, self.radial_rings, self.grid_cols, self.grid_rows) < 1:
             raise ValueError("bucket counts must be >= 1")
+        if not 0 <= self.detect_level <= 3:
+            raise ValueError(f"detect_level must be in 0..3, got {self.detect_level}")
 
 
 def erode_mask(mask: np.ndarray, margin_px: int) -> np.ndarray:
@@ -139,18 +152,55 @@ class FeatureDetector:
             if avoid.shape != grey.shape[:2]:
                 raise ValueError(f"avoid mask has shape {avoid.shape}, the image {grey.shape[:2]}")
             mask = np.where(avoid[y0:y1, x0:x1], np.uint8(0), mask)
+        usable = mask  # full resolution, over the ROI
+        image = np.ascontiguousarray(grey[y0:y1, x0:x1])
+        # pyrDown's pixel i is centred on pixel 2i of the level below: corners scale by 2**level.
+        step = 2**cfg.detect_level
+        for _ in range(cfg.detect_level):
+            image = cv2.pyrDown(image)
+        mask = mask[::step, ::step][: image.shape[0], : image.shape[1]].copy()  # circles go in
+        min_distance = cfg.min_distance_px / step
         if len(existing):
-            mask = mask.copy()
-            radius = int(np.ceil(cfg.min_distance_px))
-            for x, y in np.rint(existing - (x0, y0)).astype(np.int64):
+            radius = int(np.ceil(min_distance))
+            for x, y in np.rint((existing - (x0, y0)) / step).astype(np.int64):
                 cv2.circle(mask, (int(x), int(y)), radius, 0, -1)
-        corners = cv2.goodFeaturesToTrack(np.ascontiguousarray(grey[y0:y1, x0:x1]), 0,
-                                          cfg.quality_level, cfg.min_distance_px, mask=mask,
+        corners = cv2.goodFeaturesToTrack(image, 0, cfg.quality_level, min_distance, mask=mask,
                                           blockSize=cfg.block_size)
         if corners is None:
             return np.zeros((0, 2), dtype=np.float32)
-        corners = corners.reshape(-1, 2) + np.float32((x0, y0))
-        return corners[self._select(corners, existing, max_new)]
+        corners = corners.reshape(-1, 2) * np.float32(step) + np.float32((x0, y0))
+        corners = corners[self._select(corners, existing, max_new)]
+        if cfg.subpixel and len(corners):
+            corners = self._refine(grey, corners, usable, existing)
+        return corners
+
+    def _refine(self, grey: np.ndarray, corners: np.ndarray, usable: np.ndarray,
+                existing: np.ndarray) -> np.ndarray:
+        """float32 [K, 2]: corners [K, 2] (pixels of `grey`) refined at full resolution. A corner
+        keeps its coarse pixel where the refinement wanders off (along an edge: no corner there)
+        or would break what the selection ensured: its bucket, the detection mask `usable` (over
+        the ROI; all four pixels around it, which bilinear patches read) and min_distance_px from
+        the `existing` [M, 2] tracks."""
+        cfg = self.config
+        step = 2**cfg.detect_level
+        half = step + 1
+        criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 10, 0.05)
+        refined = cv2.cornerSubPix(grey, corners.reshape(-1, 1, 2).copy(), (half, half), (-1, -1),
+                                   criteria).reshape(-1, 2)
+        keep = np.linalg.norm(refined - corners, axis=1) <= 2 * step + 1
+        keep &= self.bucket_of(refined) == self.bucket_of(corners)
+        x0, y0 = self._roi[:2]
+        cols = np.floor(refined[:, 0] - x0).astype(np.int64)
+        rows = np.floor(refined[:, 1] - y0).astype(np.int64)
+        keep &= (cols >= 0) & (rows >= 0) & (cols < usable.shape[1] - 1) & (rows < usable.shape[0] - 1)
+        cols, rows = np.where(keep, cols, 0), np.where(keep, rows, 0)
+        for dy in (0, 1):
+            for dx in (0, 1):
+                keep &= usable[rows + dy, cols + dx] > 0
+        if len(existing):
+            gap = np.linalg.norm(refined[:, None, :] - existing[None, :, :], axis=2).min(axis=1)
+            keep &= gap >= cfg.min_distance_px
+        return np.where(keep[:, None], refined, corners).astype(np.float32)
 
     def _select(self, corners: np.ndarray, existing: np.ndarray, max_new: int) -> np.ndarray:
         """Indices of the corners [K, 2] (sorted best first) within the bucket quotas: every

@@ -63,12 +63,13 @@ class TrackerConfig:
     """Side of the square patch of the appearance check, pixels."""
     ncc_blur_sigma_px: float = 0.0
     """The appearance check compares patches of the images smoothed by a Gaussian of this sigma
-    (pixels; 0: unsmoothed). A newborn's first patch is taken at the integer pixel of its
-    corner, the next one bilinearly between pixels, which low-passes it: on fine texture (e.g.
-    near paving) the two then correlate poorly although KLT tracked the corner correctly.
-    Smoothing both first makes the comparison symmetric and less sensitive to sensor noise.
-    Off by default: on simulated robot runs it keeps about 80% of new corners instead of 30%,
-    but ATE and velocity error changed only within their run-to-run spread (9 runs)."""
+    (pixels; 0: unsmoothed). A corner that the detector does not refine (`subpixel` off) has
+    its first patch taken at an integer pixel, the next one bilinearly between pixels, which
+    low-passes it: on fine texture (e.g. near paving) the two then correlate poorly although
+    KLT tracked the corner correctly. Smoothing both first makes the comparison symmetric and
+    less sensitive to sensor noise. Off by default: the detector's subpixel corners already
+    have bilinear first patches (on a pixel-fine synthetic texture 65% of them pass the raw
+    check, against 27% of integer corners; see the tests)."""
     fb_threshold_px: float = 1.0
     """Forward-backward check: drop a track whose backward-tracked point misses its origin by more."""
     mask_margin_px: int = 8

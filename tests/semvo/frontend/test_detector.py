@@ -1,13 +1,16 @@
 """Detection: inside the eroded valid mask, spread over every bucket, away from existing tracks."""
 
+import cv2
 import numpy as np
 import pytest
 
 from semvo.frontend import DetectorConfig, FeatureDetector
 
 
-def test_detection_stays_inside_the_eroded_annulus(pal_camera, scenes):
-    config = DetectorConfig(max_features=200, min_distance_px=6, margin_px=8)  # smaller than default
+@pytest.mark.parametrize("level", [0, 1])
+def test_detection_stays_inside_the_eroded_annulus(pal_camera, scenes, level):
+    config = DetectorConfig(max_features=200, min_distance_px=6, margin_px=8,  # smaller than default
+                            detect_level=level)
     detector = FeatureDetector(pal_camera, config)
     corners = detector.detect(scenes.masked(scenes.make_texture(), pal_camera))
     assert corners.dtype == np.float32 and corners.shape[1] == 2
@@ -44,8 +47,9 @@ def test_bucketing_beats_a_strongly_textured_half(pal_camera, scenes):
     assert np.count_nonzero(single.detect(image)[:, 0] < 160) < 0.1 * len(corners)
 
 
-def test_new_corners_keep_away_from_existing_tracks(pal_camera, scenes):
-    config = DetectorConfig(max_features=200, min_distance_px=7)
+@pytest.mark.parametrize("level", [0, 1])
+def test_new_corners_keep_away_from_existing_tracks(pal_camera, scenes, level):
+    config = DetectorConfig(max_features=200, min_distance_px=7, detect_level=level)
     detector = FeatureDetector(pal_camera, config)
     image = scenes.masked(scenes.make_texture(seed=5), pal_camera)
     existing = detector.detect(image, max_new=60)
@@ -54,6 +58,31 @@ def test_new_corners_keep_away_from_existing_tracks(pal_camera, scenes):
     distance = np.linalg.norm(new[:, None, :] - existing[None, :, :], axis=2)
     assert distance.min() >= 7 - 1  # rounding of the existing pixels
     assert len(detector.detect(image, existing=np.zeros((200, 2)))) == 0
+
+
+@pytest.mark.parametrize("level, subpixel, tolerance_px", [(0, False, 2.5), (1, False, 4.0),
+                                                         (1, True, 0.5)])
+def test_corners_found_on_a_pyramid_level_lie_on_the_full_resolution_corners(
+        pinhole_camera, level, subpixel, tolerance_px):
+    """Bright 12 px squares, slightly blurred: the corner response peaks a pixel or two inside
+    a square's corner, more on a coarse level; refined at full resolution, every corner is
+    placed within 0.5 px of the true one. About as many are found on every level."""
+    image = np.full((240, 320), 40, np.uint8)
+    true_corners = []
+    for x0 in range(20, 290, 30):
+        for y0 in range(20, 210, 30):
+            image[y0:y0 + 12, x0:x0 + 12] = 200
+            # the corner points of pixels x0..x0+11 lie half a pixel outside them
+            true_corners += [(x0 - 0.5 + dx, y0 - 0.5 + dy) for dx in (0, 12) for dy in (0, 12)]
+    image = cv2.GaussianBlur(image, (0, 0), 0.6)
+    true_corners = np.array(true_corners)
+    detector = FeatureDetector(pinhole_camera, DetectorConfig(
+        max_features=400, min_distance_px=6, margin_px=4, grid_cols=1, grid_rows=1,
+        quality_level=0.1, detect_level=level, subpixel=subpixel))
+    corners = detector.detect(image)
+    distance = np.linalg.norm(corners[:, None, :] - true_corners[None], axis=2).min(axis=1)
+    assert distance.max() <= tolerance_px
+    assert len(corners) >= 0.9 * len(true_corners)
 
 
 def test_pinhole_camera_gets_a_grid(pinhole_camera, scenes):
@@ -67,7 +96,8 @@ def test_pinhole_camera_gets_a_grid(pinhole_camera, scenes):
 
 
 @pytest.mark.parametrize("bad", [dict(max_features=0), dict(quality_level=0.0), dict(block_size=4),
-                                 dict(azimuth_sectors=0), dict(margin_px=-1)])
+                                 dict(azimuth_sectors=0), dict(margin_px=-1), dict(detect_level=-1),
+                                 dict(detect_level=4)])
 def test_config_rejects_bad_values(bad):
     with pytest.raises(ValueError):
         DetectorConfig(**bad)

@@ -1,5 +1,7 @@
 """KLT tracking on synthetic annular images with known motion."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -75,20 +77,24 @@ def test_forward_backward_check_drops_tracks_on_a_changing_occluder(pal_camera, 
 
 
 def test_smoothed_appearance_check_keeps_corners_on_fine_texture(pal_camera, scenes):
-    """New corners sit on integer pixels; half a pixel later bilinear sampling low-passes their
-    patch. On pixel-fine texture the raw patches then correlate poorly although KLT is right;
-    on smoothed images they match (and a changing occluder is still caught: above)."""
+    """Corners found at full resolution and not refined sit on integer pixels; half a pixel
+    later bilinear sampling low-passes their patch. On pixel-fine texture the raw patches then
+    correlate poorly although KLT is right; on smoothed images they match (and a changing
+    occluder is still caught: above). Subpixel corners are sampled bilinearly from their birth:
+    more of them pass the raw check."""
     texture = scenes.make_texture(seed=3, sigma=0.5)
+    integer_corners = dataclasses.replace(DETECTOR, detect_level=0, subpixel=False)
     survivors = {}
-    for sigma in (0.0, 1.0):
-        tracker = FeatureTracker(pal_camera, DETECTOR, TrackerConfig(ncc_blur_sigma_px=sigma))
+    for detector, sigma in ((integer_corners, 0.0), (integer_corners, 1.0), (DETECTOR, 0.0)):
+        tracker = FeatureTracker(pal_camera, detector, TrackerConfig(ncc_blur_sigma_px=sigma))
         first = tracker.track(scenes.masked(scenes.warp(texture)[0], pal_camera))
         image, matrix = scenes.warp(texture, shift=(0.5, 0.5))
         tracks = tracker.track(scenes.masked(image, pal_camera))
-        survivors[sigma] = tracks.matched.sum() / len(first)
+        survivors[detector.subpixel, sigma] = tracks.matched.sum() / len(first)
         if sigma > 0:
             assert np.median(errors_against_truth(tracks, matrix, scenes)) < 0.05
-    assert survivors[0.0] < 0.5 and survivors[1.0] > 0.85
+    assert survivors[False, 0.0] < 0.5 and survivors[False, 1.0] > 0.85
+    assert survivors[True, 0.0] > 2 * survivors[False, 0.0]
 
 
 def test_tracks_leaving_the_valid_mask_are_dropped(pal_camera, scenes):
