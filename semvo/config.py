@@ -174,9 +174,11 @@ PRESETS: dict[str, dict] = {
     },
 }
 """Named presets: overrides of the defaults (`semvo run --preset NAME`). `accurate` is for
-offline runs: on 18 simulated campus-dynamic seeds (71-88, 500 frames at 1280x960, gate off) its
-velocity error std was 26% lower than the default's (90% interval [-41%, -9%]) and its ATE 8%
-lower ([-28%, +19%]), at 28 instead of 42 frames/s (1280x960, 2 cores, 2026-12-15)."""
+1280x960 or offline runs: on 18 simulated campus-dynamic seeds (71-88, 500 frames at 1280x960,
+gate off) its velocity error std was 15% lower than the default's (90% interval [-23%, -7%]);
+its ATE was 17% higher ([-12%, +55%], within the chance spread of ATE there: a change of the
+RANSAC seed alone moved it by 39%); at 37 instead of 56 frames/s at 1280x960 and 47 instead of
+74 at 640x480 (2 cores, 2026-12-15, at bac9fcd)."""
 
 
 def make_config(

@@ -5,9 +5,9 @@ sectors x radial rings over the valid annulus, so features cover every direction
 axis and every elevation band. For a pinhole camera they are a regular grid. Each bucket gets
 at most its share of `max_features`, minus the tracks already in it.
 
-By default the corners are searched on the image halved once (`detect_level`), which costs a
-quarter of a full-resolution search (3 instead of 10 ms at 1280x960), and then refined at full
-resolution to subpixel positions (`subpixel`); KLT tracks them at full resolution.
+By default the corners are searched on the image halved once (`detect_level`), then refined at
+full resolution to subpixel positions (`subpixel`); KLT tracks them at full resolution. That
+takes 3.6 ms at 1280x960, against 10 ms for a search at full resolution.
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ class DetectorConfig:
     max_features: int = 300
     """Number of tracks the detector fills up to (existing tracks count). More tracks give a
     smoother trajectory at a cost in speed: 600 instead of 300 lowered the velocity error std by
-    34% on 18 simulated campus-dynamic runs (1280x960, gate off) but ran at 27.5 instead of
-    41.9 frames/s (2 cores; README, Results)."""
+    19% on 18 simulated campus-dynamic runs (1280x960, gate off) but ran at 37.9 instead of
+    55.7 frames/s at 1280x960 and 47.8 instead of 73.7 at 640x480 (2 cores; README, Results)."""
     min_distance_px: float = 20.0
     """Minimum distance between two features, and between a new feature and an existing track."""
     quality_level: float = 0.005
