@@ -2,6 +2,7 @@
 
     python eval/benchmarks/semantic_bound.py --seeds 51 52 53          # campus-dynamic, 500 frames
     python eval/benchmarks/semantic_bound.py --seeds 1 --frames 100 --resolution 640 480
+    python eval/benchmarks/semantic_bound.py --seeds 51 52 53 --ransac-seeds 0 1
 
 For each seed it renders (kept in --cache) the scenario and its *static twin*: the same
 scenario without agents, so the same world, camera path and sensor noise. From the two depth
@@ -18,6 +19,12 @@ relabelled `person` (where the scenario's render is nearer than the twin's). The
 It prints ATE % (Sim3, of the path length) and velocity error std (m/s) per seed, and their
 means with the change against none and its 90% paired bootstrap interval over the seeds
 (eval.paired; with 3-6 seeds it is still too narrow, so read it as the least uncertainty).
+
+ATE on these runs is dominated by a slow scale drift whose size each run decides by chance: on
+18 seeds, changing only the seed of the RANSAC draws moved the mean ATE of `none` by 39%. So
+`--ransac-seeds A B ...` runs every variant once per RANSAC seed (the odometry's `seed`), uses
+the mean over them per world seed, and prints a control line: `none` with each further RANSAC
+seed against the first, the change that chance alone makes.
 When the static twin is hardly better than none, the agents do not limit the accuracy and no
 gate can gain much there. This is a script, not part of the `eval` package: it runs semvo.
 """
@@ -79,7 +86,8 @@ def write_oracle_labels(scene: Path, twin: Path, out: Path) -> tuple[Path, float
     return out, share
 
 
-def run_variant(variant: str, scene: Path, twin: Path, oracle: Path, out: Path) -> dict:
+def run_variant(variant: str, scene: Path, twin: Path, oracle: Path, out: Path,
+                ransac_seed: int = 0) -> dict:
     from semvo.config import make_config, with_semantics
     from semvo.io import Sequence
     from semvo.runner import run_sequence
@@ -96,6 +104,7 @@ def run_variant(variant: str, scene: Path, twin: Path, oracle: Path, out: Path) 
         path, config = scene, with_semantics(only_movers, "files", "both", semantics_dir=str(oracle))
     else:
         path, config = scene, with_semantics(make_config(), "gt", variant)
+    config = dataclasses.replace(config, seed=ransac_seed)
     return run_sequence(Sequence(path), config, out, quiet=True)
 
 
@@ -112,7 +121,12 @@ def main(argv=None) -> int:
     parser.add_argument("--variants", nargs="+", default=VARIANTS, choices=[*VARIANTS, *GATE_OPTIONS],
                         metavar="VARIANT", help=f"what to run (default: all of {', '.join(VARIANTS)}; "
                         f"also {', '.join(GATE_OPTIONS)}); none is always run, as the reference")
+    parser.add_argument("--ransac-seeds", type=int, nargs="+", default=[0], metavar="SEED",
+                        help="run every variant with each of these RANSAC seeds and average the "
+                        "figures per world seed; 2 or more also print the chance control (default: 0)")
     args = parser.parse_args(argv)
+    if len(set(args.ransac_seeds)) != len(args.ransac_seeds):
+        parser.error("--ransac-seeds must not repeat a seed")
 
     from eval.paired import format_change
     from semvo.errors import SemvoError
@@ -131,6 +145,7 @@ def main(argv=None) -> int:
     resolution = (args.resolution[0], args.resolution[1])
     variants = ["none", *(v for v in args.variants if v != "none")]
     rows, figures = [], {variant: [] for variant in variants}
+    none_by_ransac_seed: list[list[tuple]] = []  # [world seed][RANSAC seed] -> (ATE, vel, tracked)
     for seed in args.seeds:
         tag = f"{scenario.name}-{seed}-{args.frames}-{resolution[0]}x{resolution[1]}"
         scene = render(scenario, seed, args.frames, resolution, args.cache / tag)
@@ -138,14 +153,24 @@ def main(argv=None) -> int:
         oracle, share = write_oracle_labels(scene, twin, args.cache / f"{tag}-oracle-labels")
         row = {"seed": seed, "moving share": share}
         for variant in variants:
-            print(f"seed {seed}: {variant} ...", file=sys.stderr, flush=True)
-            summary = run_variant(variant, scene, twin, oracle, args.cache / "runs" / f"{tag}-{variant}")
-            ate, velocity = summary["ape_trans_rmse_pct"], summary["velocity_err_std"]
-            figures[variant].append((ate, velocity, summary["tracked_fraction"]))
+            runs = []
+            for ransac_seed in args.ransac_seeds:
+                print(f"seed {seed}: {variant} (RANSAC seed {ransac_seed}) ...", file=sys.stderr, flush=True)
+                suffix = f"-ransac{ransac_seed}" if ransac_seed else ""  # seed 0: the older cache names
+                summary = run_variant(variant, scene, twin, oracle,
+                                      args.cache / "runs" / f"{tag}-{variant}{suffix}", ransac_seed)
+                runs.append((summary["ape_trans_rmse_pct"], summary["velocity_err_std"],
+                             summary["tracked_fraction"]))
+            if variant == "none":
+                none_by_ransac_seed.append(runs)
+            ate, velocity = (statistics.mean(run[k] for run in runs) for k in (0, 1))
+            figures[variant].append((ate, velocity, min(run[2] for run in runs)))
             row[variant] = f"{ate:.3f} / {velocity:.4f}"
         rows.append(row)
     print(f"{scenario.name}, {args.frames} frames at {resolution[0]}x{resolution[1]}: "
-          "ATE % / velocity error std m/s (moving share: of the image's pixels)")
+          "ATE % / velocity error std m/s (moving share: of the image's pixels)"
+          + (f", each the mean over RANSAC seeds {' '.join(map(str, args.ransac_seeds))}"
+             if len(args.ransac_seeds) > 1 else ""))
     print_table(rows, ["seed", "moving share", *variants])
     print()
     means = []
@@ -160,6 +185,12 @@ def main(argv=None) -> int:
                         "vel err std vs none", "worst tracked"])
     if len(args.seeds) > 1:
         print("(vs none: change of the mean, and its 90% paired bootstrap interval over the seeds)")
+    for k in range(1, len(args.ransac_seeds)):
+        first, other = args.ransac_seeds[0], args.ransac_seeds[k]
+        changes = [format_change([runs[k][i] for runs in none_by_ransac_seed],
+                                 [runs[0][i] for runs in none_by_ransac_seed]) for i in (0, 1)]
+        print(f"control, chance alone: none with RANSAC seed {other} against seed {first}: "
+              f"ATE {changes[0]}, velocity error std {changes[1]}")
     return 0
 
 
