@@ -7,6 +7,7 @@ eval/ computes the metrics; DIR/report.md, DIR/metrics.json and DIR/plots/*.png 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import time
@@ -229,6 +230,11 @@ def today() -> str:
     return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
 
 
+BENCH_RANSAC_SEEDS = (0, 1)
+"""`semvo bench` runs every configuration with each of these RANSAC seeds. On 18 simulated
+campus-dynamic seeds a change of the RANSAC seed alone moved the mean ATE by 39% (README,
+Results): one run per sequence cannot tell variants apart in ATE."""
+
 MIN_TRACKED_FRACTION = 0.95
 """Accuracy counts only with at least this fraction of frames tracked (lost frames count against a run)."""
 
@@ -277,9 +283,13 @@ def bench(
     frames: int | None = None,
     shared_data: Path | None = None,
     quiet: bool = False,
+    ransac_seeds: tuple[int, ...] = BENCH_RANSAC_SEEDS,
 ) -> str:
     """Run the benchmark suite (simulated, KITTI excerpt, real-texture cylinder when shared data
-    is there) with and without semantics; write `results_path` (markdown) and return it."""
+    is there) with and without semantics, every run once per RANSAC seed (the odometry's
+    `seed`); write `results_path` (markdown) and return it."""
+    if not ransac_seeds or len(set(ransac_seeds)) != len(ransac_seeds):
+        raise SemvoError(f"need distinct RANSAC seeds, got {list(ransac_seeds)}")
     cache = Path(cache)
     runs_root = cache / "runs"
     base = make_config()
@@ -309,30 +319,41 @@ def bench(
         )
         for variant in variants:
             config = variant_config(base, variant, SemanticsMode.GT)
-            run_dir = runs_root / f"{folder.name}-{variant}"
-            summary = run_sequence(sequence, config, run_dir, quiet=quiet)
-            rows.append({**summary, "sequence": folder.name, "variant": variant, "dynamic": dynamic})
+            for ransac_seed in ransac_seeds:
+                config = dataclasses.replace(config, seed=ransac_seed)
+                suffix = f"-ransac{ransac_seed}" if ransac_seed else ""  # seed 0: the older cache names
+                run_dir = runs_root / f"{folder.name}-{variant}{suffix}"
+                summary = run_sequence(sequence, config, run_dir, quiet=quiet)
+                rows.append({**summary, "sequence": folder.name, "variant": variant, "dynamic": dynamic,
+                             "ransac_seed": ransac_seed})
     text = format_results(rows)
     Path(results_path).write_text(text)
     return text
 
 
 def format_results(rows: list[dict]) -> str:
+    """The markdown of eval/RESULTS.md from the runs' `rows` (summary.json figures with
+    sequence, variant, dynamic and ransac_seed, 0 where absent): every run, then the means over
+    the sequences with moving agents, each sequence's figures first averaged over its RANSAC
+    seeds, and with 2 or more seeds the change that chance alone makes (`none` against `none`)."""
     repo = Path(__file__).resolve().parents[1]
+    seeds = sorted({row.get("ransac_seed", 0) for row in rows})
     lines = [
         "# semvo benchmark results",
         "",
         f"Run {today()} at commit `{git_commit(repo)}` by `semvo bench`, on this project's CI-sized machine "
         "(2 cores, no GPU). Accuracy: Sim3-aligned ATE RMSE in % of the ground-truth path length; velocity "
         "error std = std over time of |v_est - v_gt|; `none` = semantic gate off, `consistency` / `policy` "
-        "= one part of the gate, `both` = the whole gate, labels from the sequence's ground-truth semantics.",
+        "= one part of the gate, `both` = the whole gate, labels from the sequence's ground-truth semantics. "
+        f"Every configuration ran with RANSAC seed{'s' if len(seeds) > 1 else ''} "
+        f"{', '.join(map(str, seeds))}.",
         "",
-        "| sequence | variant | " + " | ".join(label for _, label, _ in BENCH_COLUMNS) + " |",
-        "|---|---|" + "---|" * len(BENCH_COLUMNS),
+        "| sequence | variant | RANSAC seed | " + " | ".join(label for _, label, _ in BENCH_COLUMNS) + " |",
+        "|---|---|---|" + "---|" * len(BENCH_COLUMNS),
     ]
     for row in rows:
         lines.append(
-            f"| {row['sequence']} | {row['variant']} | "
+            f"| {row['sequence']} | {row['variant']} | {row.get('ransac_seed', 0)} | "
             + " | ".join(_cell(row.get(key), fmt) for key, _, fmt in BENCH_COLUMNS)
             + " |"
         )
@@ -349,14 +370,14 @@ def format_results(rows: list[dict]) -> str:
     if dynamic:
         lines += [
             "",
-            "Mean over the sequences with moving agents:",
+            "Mean over the sequences with moving agents"
+            + (" (each sequence's figures first averaged over its RANSAC seeds)" if len(seeds) > 1 else "")
+            + ":",
             "",
             "| variant | ATE % | vel err std m/s | change in ATE vs none | change in vel err std vs none |",
             "|---|---|---|---|---|",
         ]
-        by_sequence: dict[str, dict[str, dict]] = {}
-        for row in dynamic:
-            by_sequence.setdefault(row["sequence"], {})[row["variant"]] = row
+        by_sequence = _averaged_over_seeds(dynamic)
         for variant in ("none", "consistency", "policy", "both"):
             picked = [runs[variant] for runs in by_sequence.values() if variant in runs]
             if not picked:
@@ -374,7 +395,45 @@ def format_results(rows: list[dict]) -> str:
                 "interval over them (`eval.paired`; with this few it is too narrow, so read it as the "
                 "least uncertainty there is).",
             ]
+        for other in seeds[1:]:
+            chance = {
+                sequence: {"none": runs[seeds[0]], "other": runs[other]}
+                for sequence, runs in _none_by_seed(dynamic).items() if seeds[0] in runs and other in runs
+            }
+            cells = [_paired_change(chance, "other", key) for key, _ in PAIRED_METRICS]
+            lines += [
+                "",
+                f"Chance alone: `none` with RANSAC seed {other} against seed {seeds[0]} changes the mean ATE "
+                f"by {cells[0]} and the mean velocity error std by {cells[1]}; differences between variants "
+                "within that say nothing.",
+            ]
     return "\n".join(lines) + "\n"
+
+
+def _averaged_over_seeds(rows: list[dict]) -> dict[str, dict[str, dict]]:
+    """{sequence: {variant: figures}}: the paired metrics of `rows` averaged over the RANSAC
+    seeds of each sequence and variant (None when a seed's figure is missing)."""
+    grouped: dict[str, dict[str, list[dict]]] = {}
+    for row in rows:
+        grouped.setdefault(row["sequence"], {}).setdefault(row["variant"], []).append(row)
+    averaged: dict[str, dict[str, dict]] = {}
+    for sequence, variants in grouped.items():
+        for variant, runs in variants.items():
+            figures = {}
+            for key, _ in PAIRED_METRICS:
+                values = [run.get(key) for run in runs]
+                figures[key] = None if any(v is None for v in values) else float(np.mean(values))
+            averaged.setdefault(sequence, {})[variant] = figures
+    return averaged
+
+
+def _none_by_seed(rows: list[dict]) -> dict[str, dict[int, dict]]:
+    """{sequence: {RANSAC seed: row}} of the `none` runs in `rows`."""
+    runs: dict[str, dict[int, dict]] = {}
+    for row in rows:
+        if row["variant"] == "none":
+            runs.setdefault(row["sequence"], {})[row.get("ransac_seed", 0)] = row
+    return runs
 
 
 def _paired_change(results: dict[str, dict[str, dict]], variant: str, key: str) -> str:

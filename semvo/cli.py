@@ -209,6 +209,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--results", type=Path, default=Path("eval/RESULTS.md"), help="markdown file to write")
     bench.add_argument(
+        "--ransac-seeds",
+        type=int,
+        nargs="+",
+        default=[0, 1],
+        metavar="SEED",
+        help="run every configuration once per RANSAC seed; the means average them per sequence "
+        "and 2 or more also show the change chance alone makes (default: 0 1)",
+    )
+    bench.add_argument(
         "--shared-data",
         type=Path,
         default=Path("../shared/data"),

@@ -160,7 +160,8 @@ def bench(args: argparse.Namespace, quiet: bool = False) -> int:
     from semvo.bench import bench as run_bench
 
     shared = args.shared_data if args.shared_data.is_dir() else None
-    text = run_bench(args.results, args.cache, args.frames, shared, quiet=quiet)
+    text = run_bench(args.results, args.cache, args.frames, shared, quiet=quiet,
+                     ransac_seeds=tuple(args.ransac_seeds))
     print(text)
     print(f"wrote {args.results}")
     return 0

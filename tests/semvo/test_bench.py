@@ -93,3 +93,27 @@ def test_compare_report_over_several_sequences_gives_paired_intervals():
     assert "| both | -50.0% [-50%, -50%] | n/a |" in report  # a missing figure gives no interval
     single = {"a": results["a"]}
     assert "paired bootstrap" not in format_report(single, _means(single), SemanticsMode.GT, set())
+
+
+def test_results_average_the_ransac_seeds_and_show_the_chance_control():
+    """Two RANSAC seeds per run: the means average them per sequence first, and `none` with seed
+    1 against seed 0 is reported as the change chance alone makes."""
+    from semvo.bench import format_results
+
+    rows = []
+    for sequence, none_ate in (("dyn-a", 0.1), ("dyn-b", 0.3)):
+        for ransac_seed, chance in ((0, 1.0), (1, 1.5)):
+            for variant, factor in (("none", 1.0), ("both", 0.8)):
+                rows.append({"sequence": sequence, "variant": variant, "dynamic": True,
+                             "ransac_seed": ransac_seed, "tracked_fraction": 1.0,
+                             "ape_trans_rmse_pct": none_ate * chance * factor, "velocity_err_std": 0.02})
+    report = format_results(rows)
+    assert "RANSAC seeds 0, 1" in report and "| dyn-a | none | 1 |" in report
+    lines = {line.split(" | ")[0]: line for line in report.splitlines()
+             if line.startswith(("| none |", "| both |"))}
+    # none: (0.1 + 0.15) / 2 and (0.3 + 0.45) / 2, mean 0.25; both 0.8 of that on every sequence
+    assert lines["| none"].startswith("| none | 0.250 | 0.0200 |")
+    assert lines["| both"] == "| both | 0.200 | 0.0200 | -20.0% [-20%, -20%] | +0.0% [+0%, +0%] |"
+    assert ("`none` with RANSAC seed 1 against seed 0 changes the mean ATE by +50.0% [+50%, +50%]"
+            in report)
+    assert "Chance alone" not in format_results([row for row in rows if row["ransac_seed"] == 0])
