@@ -258,13 +258,12 @@ class Odometry:
         picks = sorted({int(len(candidates) * (1.0 - 0.5**k)) for k in range(config.max_references)})
         for pick in picks if candidates else []:
             reference, common, ref_at, cur_at = candidates[pick]
-            two_view = self._two_view(frame.index, reference, common, reference.bearings[ref_at],
-                                      bearings[cur_at])
+            two_view = self._two_view(frame.index, common, reference.bearings[ref_at], bearings[cur_at])
             if two_view is not None:
                 break
         else:
             return 0
-        reference, relative, inlier_ids, poses_T_seg_cam, triangulated = two_view
+        relative, inlier_ids, poses_T_seg_cam, triangulated = two_view  # `reference` is the pick's
         segment = Segment(len(self.segments), self._attach_segment(reference.t, frame.t))
         self.segments.append(segment)
         for track_id, point in zip(
@@ -284,12 +283,11 @@ class Odometry:
         self._outlier_counts = {}
         return int(relative.inliers.sum())
 
-    def _two_view(self, frame_index: int, reference: _Pending, common: np.ndarray,
-                  b_ref: np.ndarray, b_cur: np.ndarray):
-        """The two-view geometry of `reference` and frame `frame_index` from the bearings
-        [M, 3] of their `common` tracks [M] in each: (reference, essential result, inlier track
-        ids, the two T_seg_cam [2, 4, 4], the triangulation), or None when it is degenerate or
-        has too few inliers or points."""
+    def _two_view(self, frame_index: int, common: np.ndarray, b_ref: np.ndarray, b_cur: np.ndarray):
+        """The two-view geometry of a reference frame and frame `frame_index` from the bearings
+        [M, 3] of their `common` tracks [M] in each: (essential result, inlier track ids, the
+        two T_seg_cam [2, 4, 4], the triangulation), or None when it is degenerate or has too
+        few inliers or points."""
         config = self.config.init
         rng = np.random.default_rng(self.config.seed + frame_index)
         relative = estimate_essential(b_ref, b_cur, self.ransac, rng, config.min_parallax_deg)
@@ -303,7 +301,7 @@ class Odometry:
         )
         if triangulated.valid.sum() < config.min_landmarks:
             return None
-        return reference, relative, common[relative.inliers], poses_T_seg_cam, triangulated
+        return relative, common[relative.inliers], poses_T_seg_cam, triangulated
 
     def _attach_segment(self, t_reference: float, t_current: float) -> Sim3:
         """World <- segment similarity: the first segment defines the world; a later one starts at
