@@ -114,6 +114,19 @@ class KeyframeConfig:
     """Rotation sigma of the pose graph's keyframe-to-keyframe edges, degrees."""
     pose_graph_sigma_trans: float = 0.01
     """Translation sigma of those edges, in units of the segment's first baseline."""
+    repose_intervals: int = 1
+    """After each new keyframe's bundle adjustment, pose the frames tracked in this many of the
+    newest keyframe intervals again (a robust refinement from their poses, no sampling) against
+    the optimised map, which now also holds the landmarks first mapped at the new keyframe, so
+    that they agree with the keyframes on both sides of them. 0: frames keep the poses they were
+    tracked with. On 18 simulated campus-dynamic seeds (71-88, RANSAC seeds 0 and 1 averaged),
+    1 against 0: velocity error std -23% [-29%, -16%] with the gate off, -20% with the whole
+    gate, ATE unchanged (keyframes do not move); about 1.4 ms a frame. 2 against 1: +2%
+    [-3%, +8%] (RANSAC seed 0, in a version that re-posed by RANSAC)."""
+
+    def __post_init__(self):
+        if self.repose_intervals < 0:
+            raise ValueError(f"repose_intervals must be >= 0, got {self.repose_intervals}")
 
 
 @dataclass(frozen=True)

@@ -83,10 +83,11 @@ class Keyframe:
     T_seg_cam: np.ndarray
     observations: dict[int, np.ndarray]
     """track id -> unit bearing (camera frame) of the tracks usable at this keyframe."""
-    T_kf_previous_tracked: np.ndarray | None = None
-    """The previous keyframe's pose in this keyframe's frame as tracked, before this keyframe's
-    first bundle adjustment (so consistent with the frames tracked in between); None for a
-    segment's initial keyframes."""
+    T_kf_previous: np.ndarray | None = None
+    """The previous keyframe's pose in this keyframe's frame with which the frames tracked in
+    between agree: as optimised by this keyframe's first bundle adjustment when those frames
+    were posed again against its map (`KeyframeConfig.repose_intervals`), else as tracked before it;
+    None for a segment's initial keyframes."""
 
 
 @dataclass
@@ -109,12 +110,13 @@ def frame_poses(
 ) -> list[tuple[int, float, np.ndarray]]:
     """(frame index, t, T_seg_cam) of the segment's tracked frames, given its keyframe poses.
 
-    A frame was tracked against the map of its keyframe a; the next keyframe b was tracked
-    against the same map. Bundle adjustment corrects a and b differently, so attaching the frame
-    to a alone would put the whole difference into the step from the frame before b to b (3.5x
-    the velocity error of other steps on simulated runs). The frame's pose is therefore blended,
-    by time, between its pose attached to a and its pose attached to b through b's tracked pose
-    relative to a. Frames after the newest keyframe stay attached to it.
+    A frame between keyframes a and b agrees with b's pose relative to a at one moment (b's
+    tracking, or b's first bundle adjustment when the frame was posed again after it). Later
+    bundle adjustments correct a and b differently, so attaching the frame to a alone would put
+    the whole difference into the step from the frame before b to b (3.5x the velocity error of
+    other steps on simulated runs). The frame's pose is therefore blended, by time, between its
+    pose attached to a and its pose attached to b through that relative pose
+    (`Keyframe.T_kf_previous`). Frames after the newest keyframe stay attached to it.
     """
     keyframes = segment.keyframes
     by_id = {kf.kf_id: kf for kf in keyframes}
@@ -123,11 +125,11 @@ def frame_poses(
     for frame_index, t, kf_id, T_kf_cam in segment.frames:
         T_seg_cam = keyframe_poses_seg[kf_id] @ T_kf_cam
         following = next_of.get(kf_id)
-        if following is not None and following.T_kf_previous_tracked is not None:
+        if following is not None and following.T_kf_previous is not None:
             start = by_id[kf_id].t
             weight = (t - start) / (following.t - start) if following.t > start else 0.0
             if 0.0 < weight < 1.0:
-                T_seg_following = keyframe_poses_seg[following.kf_id] @ following.T_kf_previous_tracked
+                T_seg_following = keyframe_poses_seg[following.kf_id] @ following.T_kf_previous
                 T_seg_cam = blend_poses(T_seg_cam, T_seg_following @ T_kf_cam, weight)
         poses.append((frame_index, t, T_seg_cam))
     return poses

@@ -4,8 +4,9 @@ PALVO-style: KLT tracks on the raw image -> bearings -> semantic gate -> two-vie
 (essential matrix on the sphere) -> frame-to-map absolute pose (P3P RANSAC with a motion prior,
 then refinement) -> keyframes with triangulated landmarks -> gtsam sliding-window bundle
 adjustment on bearings, anchored by fixed older keyframes that see the window's landmarks -> a
-pose graph over all keyframes; frames between two keyframes take both keyframes' corrections,
-blended by time. A tracking failure starts a new segment, attached to the last good pose with
+pose graph over all keyframes; frames between two keyframes are posed again against the map
+of the later keyframe's bundle adjustment, then take both keyframes' later corrections, blended
+by time. A tracking failure starts a new segment, attached to the last good pose with
 its scale matched to the speed of the last second before the loss (a constant-acceleration
 fit).
 
@@ -33,8 +34,10 @@ from semvo.geometry import (
     estimate_absolute_pose,
     estimate_essential,
     invert_transform,
+    refine_absolute_pose,
     triangulate,
 )
+from semvo.geometry.robust import huber_knee_deg
 from semvo.io import Frame
 from semvo.odometry_data import (
     FrameInfo,
@@ -48,6 +51,10 @@ from semvo.odometry_data import (
     keyframe_poses,
 )
 from semvo.pose_math import Sim3, angle_between_deg, extrapolate_pose, pixel_angle_deg, predict_speed
+
+# Re-posing a frame starts from the landmarks within this many RANSAC thresholds of its old pose
+# (the bundle adjustment moved the map under it by more than one threshold).
+_REPOSE_GATE = 5.0
 
 
 class State(Enum):
@@ -63,6 +70,19 @@ class _Pending:
     t: float
     ids: np.ndarray
     bearings: np.ndarray
+
+
+@dataclass
+class _Tracked:
+    """A frame tracked since the last keyframe: its usable observations, kept to pose it again
+    once the next keyframe's bundle adjustment has refined the map; `position` is its entry in
+    `Segment.frames`."""
+
+    frame_index: int
+    t: float
+    ids: np.ndarray
+    bearings: np.ndarray
+    position: int
 
 
 class Odometry:
@@ -81,6 +101,9 @@ class Odometry:
         self.segments: list[Segment] = []
         self.frames_processed = 0
         self._pending: list[_Pending] = []
+        self._since_keyframe: list[_Tracked] = []  # frames tracked against the newest keyframe
+        # (previous keyframe, next keyframe, frames tracked between them) of the newest intervals
+        self._intervals: list[tuple[Keyframe, Keyframe, list[_Tracked]]] = []
         self._lost_streak = 0
         self._outlier_counts: dict[int, int] = {}
         self._next_kf_id = 0
@@ -278,6 +301,7 @@ class Odometry:
         self._optimise_window(segment)
         self._resection_pending(segment, [p for p in self._pending[:-1] if p is not reference])
         self._pending = []
+        self._since_keyframe, self._intervals = [], []
         self.state = State.TRACKING
         self._lost_streak = 0
         self._outlier_counts = {}
@@ -382,6 +406,7 @@ class Odometry:
         keyframe = segment.keyframes[-1]
         T_kf_cam = invert_transform(keyframe.T_seg_cam) @ T_seg_cam
         self._attach(segment, frame.index, frame.t, keyframe.kf_id, T_kf_cam)
+        self._since_keyframe.append(_Tracked(frame.index, frame.t, ids, bearings, len(segment.frames) - 1))
         self._remember(segment, frame.t, T_seg_cam)
         return T_seg_cam, inliers
 
@@ -431,12 +456,63 @@ class Odometry:
             return False
         self._triangulate_new(segment, ids, bearings, T_seg_cam)
         keyframe = self._add_keyframe(segment, frame.index, frame.t, T_seg_cam, ids, bearings)
-        keyframe.T_kf_previous_tracked = invert_transform(T_seg_cam) @ last.T_seg_cam
+        keyframe.T_kf_previous = invert_transform(T_seg_cam) @ last.T_seg_cam
         # The frame itself is now the keyframe: re-attach it with an identity offset.
         segment.frames[-1] = (frame.index, frame.t, keyframe.kf_id, np.eye(4))
         self._optimise_window(segment)
+        self._intervals.append((last, keyframe, self._since_keyframe[:-1]))
+        self._intervals = self._intervals[max(0, len(self._intervals) - config.repose_intervals) :]
+        for previous, following, tracked in self._intervals:
+            self._repose_between(segment, previous, following, tracked)
+        self._since_keyframe = []
         self._replenish_at(keyframe, grey)
         return True
+
+    def _repose_between(
+        self, segment: Segment, previous: Keyframe, keyframe: Keyframe, tracked: list[_Tracked]
+    ) -> None:
+        """Pose the frames tracked between keyframes `previous` and `keyframe` again, against the
+        map just optimised, starting from their current poses.
+
+        They were posed against the map before this bundle adjustment, which moved both
+        keyframes and the landmarks; on simulated runs the velocity error grew with the distance
+        from the previous keyframe and peaked at the step into the next one. The frames stay
+        attached to `previous`; `keyframe`'s relative pose is reset to the optimised one, so the
+        blending of `frame_poses` starts from agreement and spreads only later corrections.
+        """
+        for item in tracked:
+            frame_index, t, kf_id, T_kf_cam = segment.frames[item.position]
+            if kf_id != previous.kf_id or frame_index != item.frame_index:
+                continue  # entries are only appended once tracking runs; never rewrite another's
+            T_seg_cam = self._refine_on_map(segment, item.ids, item.bearings, previous.T_seg_cam @ T_kf_cam)
+            if T_seg_cam is not None:
+                segment.frames[item.position] = (
+                    frame_index, t, kf_id, invert_transform(previous.T_seg_cam) @ T_seg_cam
+                )
+        keyframe.T_kf_previous = invert_transform(keyframe.T_seg_cam) @ previous.T_seg_cam
+
+    def _refine_on_map(
+        self, segment: Segment, ids: np.ndarray, bearings: np.ndarray, T_seg_cam: np.ndarray
+    ) -> np.ndarray | None:
+        """T_seg_cam refined from a pose already close, without sampling (half the time of a
+        RANSAC pose): robust Levenberg-Marquardt on the mapped tracks among `ids` [N] whose
+        bearings [N, 3] lie within `_REPOSE_GATE` RANSAC thresholds of their landmarks, then
+        again on those within one threshold of the refined pose; None with fewer than
+        `tracking.min_inliers` of them."""
+        mapped = np.array([int(i) in segment.points_seg for i in ids], dtype=bool)
+        min_inliers = max(self.config.tracking.min_inliers, 4)
+        if mapped.sum() < min_inliers:
+            return None
+        points = np.array([segment.points_seg[int(i)] for i in ids[mapped]])
+        bearings = bearings[mapped]
+        for gate in (_REPOSE_GATE, 1.0):
+            errors_deg = angle_between_deg(bearings, (points - T_seg_cam[:3, 3]) @ T_seg_cam[:3, :3])
+            inliers = errors_deg < gate * self.ransac.threshold_deg
+            if inliers.sum() < min_inliers:
+                return None
+            knee_deg = huber_knee_deg(np.radians(errors_deg[inliers]) ** 2, self.ransac.threshold_deg)
+            T_seg_cam = refine_absolute_pose(bearings[inliers], points[inliers], T_seg_cam, knee_deg)
+        return T_seg_cam
 
     def _replenish_at(self, keyframe: Keyframe, grey: np.ndarray) -> None:
         """New corners at a keyframe, observed by it at once so they can be mapped at the next frames."""

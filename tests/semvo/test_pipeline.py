@@ -30,15 +30,20 @@ def cylinder_sequence(tmp_path_factory) -> Path:
     return write_cylinder_sequence(panorama, CALIB_640, root / "seq", frames=60, radius_m=12.0)
 
 
-def sim3_ate(estimate: np.ndarray, truth: np.ndarray) -> float:
-    """RMSE (m) of positions [N, 3] after the best similarity alignment (Umeyama)."""
+def sim3_aligned(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Positions [N, 3] of `estimate` after its best similarity alignment to `truth` (Umeyama)."""
     mu_e, mu_t = estimate.mean(0), truth.mean(0)
     e, t = estimate - mu_e, truth - mu_t
     U, S, Vt = np.linalg.svd(t.T @ e / len(e))
     D = np.diag([1, 1, np.sign(np.linalg.det(U @ Vt))])
     R = U @ D @ Vt
     scale = np.trace(np.diag(S) @ D) / e.var(0).sum()
-    aligned = scale * e @ R.T + mu_t
+    return scale * e @ R.T + mu_t
+
+
+def sim3_ate(estimate: np.ndarray, truth: np.ndarray) -> float:
+    """RMSE (m) of positions [N, 3] after the best similarity alignment (Umeyama)."""
+    aligned = sim3_aligned(estimate, truth)
     return float(np.sqrt(np.mean(np.sum((aligned - truth) ** 2, axis=1))))
 
 
@@ -141,7 +146,7 @@ def test_frames_between_keyframes_share_both_keyframes_corrections():
     a_tracked, b_tracked = np.eye(4), np.eye(4)
     b_tracked[:3, 3] = (1.0, 0.0, 0.0)
     a = Keyframe(0, 0, 0.0, a_tracked.copy(), {})
-    b = Keyframe(1, 4, 0.4, b_tracked.copy(), {}, T_kf_previous_tracked=np.linalg.inv(b_tracked) @ a_tracked)
+    b = Keyframe(1, 4, 0.4, b_tracked.copy(), {}, T_kf_previous=np.linalg.inv(b_tracked) @ a_tracked)
     segment = Segment(0, Sim3.identity(), keyframes=[a, b])
     for i in range(4):  # frames 0..3 tracked against a, moving 0.25 per frame
         T_kf_cam = np.eye(4)
@@ -157,9 +162,64 @@ def test_frames_between_keyframes_share_both_keyframes_corrections():
     x = [T[:3, 3][0] for _, _, T in poses]
     np.testing.assert_allclose(x, [0.0, 0.3, 0.6, 0.9, 1.2, 1.45], atol=1e-12)  # even steps of 0.3
     # Without b's tracked relative pose (a segment's initial keyframes) frames stay on a.
-    b.T_kf_previous_tracked = None
+    b.T_kf_previous = None
     x = [T[:3, 3][0] for _, _, T in frame_poses(segment, {0: a_tracked, 1: b_corrected})]
     np.testing.assert_allclose(x[:4], [0.0, 0.25, 0.5, 0.75], atol=1e-12)
+
+
+def test_frames_between_keyframes_are_posed_again_against_the_optimised_map():
+    """After b's bundle adjustment the frames tracked since a are posed again from their own
+    bearings against the refined map: off poses (as tracked against the older map) come back to
+    the truth, and b's relative pose is reset to the one they now agree with."""
+    from semvo.pipeline import _Tracked
+
+    rng = np.random.default_rng(5)
+    odometry = Odometry(make_config(), load_calibration(CALIB_640))
+    points = rng.uniform(-8, 8, (150, 3))
+    T_a, T_b = np.eye(4), np.eye(4)
+    T_b[:3, 3] = (1.0, 0.0, 0.0)
+    a, b = Keyframe(0, 0, 0.0, T_a, {}), Keyframe(1, 4, 0.4, T_b, {}, T_kf_previous=np.eye(4))
+    segment = Segment(0, Sim3.identity(), keyframes=[a, b], points_seg=dict(enumerate(points)))
+    ids = np.arange(len(points))
+    truths, tracked = [], []
+    for i in (1, 2, 3):
+        T_true = np.eye(4)
+        T_true[:3, :3] = so3_exp(np.radians([0.0, 0.0, 3.0 * i]))
+        T_true[:3, 3] = (0.25 * i, 0.02 * i, 0.0)
+        in_cam = (points - T_true[:3, 3]) @ T_true[:3, :3]
+        bearings = in_cam / np.linalg.norm(in_cam, axis=1, keepdims=True)
+        T_off = T_true.copy()
+        T_off[:3, 3] += (0.05, -0.03, 0.02)  # as tracked against the map before the adjustment
+        T_off[:3, :3] = so3_exp(np.radians([0.4, 0.0, 0.0])) @ T_off[:3, :3]
+        segment.frames.append((i, 0.1 * i, 0, T_off))
+        tracked.append(_Tracked(i, 0.1 * i, ids, bearings, len(segment.frames) - 1))
+        truths.append(T_true)
+    odometry._repose_between(segment, a, b, tracked)
+    for (frame_index, _, kf_id, T_kf_cam), T_true in zip(segment.frames, truths, strict=True):
+        assert kf_id == 0
+        np.testing.assert_allclose(T_kf_cam, T_true, atol=1e-6, err_msg=f"frame {frame_index}")
+    np.testing.assert_allclose(b.T_kf_previous, np.linalg.inv(T_b) @ T_a, atol=1e-12)
+
+
+def test_posing_frames_again_lowers_the_velocity_error(cylinder_sequence):
+    """On the cylinder world, the frames between keyframes posed again after each keyframe's
+    bundle adjustment give a smaller velocity error (RMS of |v_est - v_gt|, Sim3-aligned)."""
+    sequence = Sequence(cylinder_sequence)
+    rms = {}
+    for repose in (False, True):
+        config = make_config()
+        config = dataclasses.replace(
+            config, keyframes=dataclasses.replace(config.keyframes, repose_intervals=int(repose))
+        )
+        result, _ = run(sequence, config)
+        assert len(result.timestamps) == len(sequence)
+        estimate = sim3_aligned(result.poses_T_world_cam[:, :3, 3],
+                                sequence.groundtruth.poses_T_world_cam[:, :3, 3])
+        truth = sequence.groundtruth.poses_T_world_cam[:, :3, 3]
+        dt = np.diff(result.timestamps)[:, None]
+        errors = np.linalg.norm(np.diff(estimate, axis=0) / dt - np.diff(truth, axis=0) / dt, axis=1)
+        rms[repose] = float(np.sqrt(np.mean(errors**2)))
+    assert rms[True] < 0.95 * rms[False], rms
 
 
 def test_blend_poses_follows_the_rotation_geodesic():
