@@ -122,7 +122,9 @@ class KeyframeConfig:
     tracked with. On 18 simulated campus-dynamic seeds (71-88, RANSAC seeds 0 and 1 averaged),
     1 against 0: velocity error std -23% [-29%, -16%] with the gate off, -20% with the whole
     gate, ATE unchanged (keyframes do not move); about 1.4 ms a frame. 2 against 1: +2%
-    [-3%, +8%] (RANSAC seed 0, in a version that re-posed by RANSAC)."""
+    [-3%, +8%] (RANSAC seed 0, in a version that re-posed by RANSAC). On the real KITTI
+    excerpt (narrow pinhole, 12 m/s forward, keyframes 2-3 frames apart) 1 raised the velocity
+    error std from 0.054 to 0.067 m/s (not understood yet): 0 may suit such a camera."""
 
     def __post_init__(self):
         if self.repose_intervals < 0:
