@@ -15,7 +15,7 @@ from semvo.geometry import so3_exp, so3_log
 from semvo.io import Frame, Sequence
 from semvo.io.images import read_image
 from semvo.odometry_data import Keyframe, Segment, TrackState, frame_poses
-from semvo.pipeline import Odometry, window_problem
+from semvo.pipeline import Odometry, _Tracked, window_problem
 from semvo.pose_math import Sim3, blend_poses, predict_speed
 from semvo.sim.cylinder import CylinderWorld, smooth_path_T_world_cam, write_cylinder_sequence
 
@@ -171,8 +171,6 @@ def test_frames_between_keyframes_are_posed_again_against_the_optimised_map():
     """After b's bundle adjustment the frames tracked since a are posed again from their own
     bearings against the refined map: off poses (as tracked against the older map) come back to
     the truth, and b's relative pose is reset to the one they now agree with."""
-    from semvo.pipeline import _Tracked
-
     rng = np.random.default_rng(5)
     odometry = Odometry(make_config(), load_calibration(CALIB_640))
     points = rng.uniform(-8, 8, (150, 3))
