@@ -462,29 +462,43 @@ class Odometry:
         self._optimise_window(segment)
         self._intervals.append((last, keyframe, self._since_keyframe[:-1]))
         self._intervals = self._intervals[max(0, len(self._intervals) - config.repose_intervals) :]
-        for previous, following, tracked in self._intervals:
-            self._repose_between(segment, previous, following, tracked)
+        if self._intervals:
+            refined = _seen_twice(segment.keyframes[-config.window_size :])
+            for previous, following, tracked in self._intervals:
+                self._repose_between(segment, previous, following, tracked, refined)
         self._since_keyframe = []
         self._replenish_at(keyframe, grey)
         return True
 
     def _repose_between(
-        self, segment: Segment, previous: Keyframe, keyframe: Keyframe, tracked: list[_Tracked]
+        self,
+        segment: Segment,
+        previous: Keyframe,
+        keyframe: Keyframe,
+        tracked: list[_Tracked],
+        refined: np.ndarray,
     ) -> None:
         """Pose the frames tracked between keyframes `previous` and `keyframe` again, against the
-        map just optimised, starting from their current poses.
+        landmarks just optimised that two window keyframes see (`refined`, ids), starting from
+        their current poses.
 
         They were posed against the map before this bundle adjustment, which moved both
         keyframes and the landmarks; on simulated runs the velocity error grew with the distance
-        from the previous keyframe and peaked at the step into the next one. The frames stay
-        attached to `previous`; `keyframe`'s relative pose is reset to the optimised one, so the
-        blending of `frame_poses` starts from agreement and spreads only later corrections.
+        from the previous keyframe and peaked at the step into the next one. Landmarks that one
+        keyframe sees (mapped against a later frame) are left out: the adjustment cannot fix
+        their depth, and with them the in-between frames of the real KITTI excerpt came out
+        rougher than before re-posing. The frames stay attached to `previous`; `keyframe`'s
+        relative pose is reset to the optimised one, so the blending of `frame_poses` starts
+        from agreement and spreads only later corrections.
         """
         for item in tracked:
             frame_index, t, kf_id, T_kf_cam = segment.frames[item.position]
             if kf_id != previous.kf_id or frame_index != item.frame_index:
                 continue  # entries are only appended once tracking runs; never rewrite another's
-            T_seg_cam = self._refine_on_map(segment, item.ids, item.bearings, previous.T_seg_cam @ T_kf_cam)
+            use = np.isin(item.ids, refined)
+            T_seg_cam = self._refine_on_map(
+                segment, item.ids[use], item.bearings[use], previous.T_seg_cam @ T_kf_cam
+            )
             if T_seg_cam is not None:
                 segment.frames[item.position] = (
                     frame_index, t, kf_id, invert_transform(previous.T_seg_cam) @ T_seg_cam
@@ -609,6 +623,17 @@ class Odometry:
             for frame_index, t, T_seg_cam in frame_poses(segment, optimised):
                 frames.append((frame_index, t, sim3.apply_pose(T_seg_cam)))
         return as_result(frames, keyframes)
+
+
+def _seen_twice(keyframes: list[Keyframe]) -> np.ndarray:
+    """Ids [M] of the tracks that at least two of `keyframes` observe."""
+    if not keyframes:
+        return np.zeros(0, np.int64)
+    ids, counts = np.unique(
+        np.concatenate([np.fromiter(kf.observations, np.int64, len(kf.observations)) for kf in keyframes]),
+        return_counts=True,
+    )
+    return ids[counts >= 2]
 
 
 def window_problem(

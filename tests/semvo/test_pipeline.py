@@ -15,7 +15,7 @@ from semvo.geometry import so3_exp, so3_log
 from semvo.io import Frame, Sequence
 from semvo.io.images import read_image
 from semvo.odometry_data import Keyframe, Segment, TrackState, frame_poses
-from semvo.pipeline import Odometry, _Tracked, window_problem
+from semvo.pipeline import Odometry, _seen_twice, _Tracked, window_problem
 from semvo.pose_math import Sim3, blend_poses, predict_speed
 from semvo.sim.cylinder import CylinderWorld, smooth_path_T_world_cam, write_cylinder_sequence
 
@@ -170,14 +170,17 @@ def test_frames_between_keyframes_share_both_keyframes_corrections():
 def test_frames_between_keyframes_are_posed_again_against_the_optimised_map():
     """After b's bundle adjustment the frames tracked since a are posed again from their own
     bearings against the refined map: off poses (as tracked against the older map) come back to
-    the truth, and b's relative pose is reset to the one they now agree with."""
+    the truth, and b's relative pose is reset to the one they now agree with. Landmarks that
+    only one keyframe sees (not in `refined`) are left out, here 60 with wrong positions."""
     rng = np.random.default_rng(5)
     odometry = Odometry(make_config(), load_calibration(CALIB_640))
-    points = rng.uniform(-8, 8, (150, 3))
+    points = rng.uniform(-8, 8, (210, 3))
     T_a, T_b = np.eye(4), np.eye(4)
     T_b[:3, 3] = (1.0, 0.0, 0.0)
     a, b = Keyframe(0, 0, 0.0, T_a, {}), Keyframe(1, 4, 0.4, T_b, {}, T_kf_previous=np.eye(4))
-    segment = Segment(0, Sim3.identity(), keyframes=[a, b], points_seg=dict(enumerate(points)))
+    mapped = points.copy()
+    mapped[150:] += rng.normal(0.0, 0.3, (60, 3))  # depth unknown to the adjustment
+    segment = Segment(0, Sim3.identity(), keyframes=[a, b], points_seg=dict(enumerate(mapped)))
     ids = np.arange(len(points))
     truths, tracked = [], []
     for i in (1, 2, 3):
@@ -192,11 +195,19 @@ def test_frames_between_keyframes_are_posed_again_against_the_optimised_map():
         segment.frames.append((i, 0.1 * i, 0, T_off))
         tracked.append(_Tracked(i, 0.1 * i, ids, bearings, len(segment.frames) - 1))
         truths.append(T_true)
-    odometry._repose_between(segment, a, b, tracked)
+    odometry._repose_between(segment, a, b, tracked, refined=ids[:150])
     for (frame_index, _, kf_id, T_kf_cam), T_true in zip(segment.frames, truths, strict=True):
         assert kf_id == 0
         np.testing.assert_allclose(T_kf_cam, T_true, atol=1e-6, err_msg=f"frame {frame_index}")
     np.testing.assert_allclose(b.T_kf_previous, np.linalg.inv(T_b) @ T_a, atol=1e-12)
+
+
+def test_seen_twice_keeps_the_tracks_two_keyframes_observe():
+    bearing = np.array([0.0, 0.0, 1.0])
+    keyframes = [Keyframe(k, k, 0.1 * k, np.eye(4), {i: bearing for i in seen})
+                 for k, seen in enumerate([(1, 2, 3), (2, 3, 4), (3, 5)])]
+    np.testing.assert_array_equal(_seen_twice(keyframes), [2, 3])
+    assert len(_seen_twice([])) == 0
 
 
 def test_posing_frames_again_lowers_the_velocity_error(cylinder_sequence):
