@@ -117,14 +117,14 @@ class KeyframeConfig:
     repose_intervals: int = 1
     """After each new keyframe's bundle adjustment, pose the frames tracked in this many of the
     newest keyframe intervals again (a robust refinement from their poses, no sampling) against
-    the optimised map, which now also holds the landmarks first mapped at the new keyframe, so
-    that they agree with the keyframes on both sides of them. 0: frames keep the poses they were
-    tracked with. On 18 simulated campus-dynamic seeds (71-88, RANSAC seeds 0 and 1 averaged),
-    1 against 0: velocity error std -23% [-29%, -16%] with the gate off, -20% with the whole
-    gate, ATE unchanged (keyframes do not move); about 1.4 ms a frame. 2 against 1: +2%
-    [-3%, +8%] (RANSAC seed 0, in a version that re-posed by RANSAC). On the real KITTI
-    excerpt (narrow pinhole, 12 m/s forward, keyframes 2-3 frames apart) 1 raised the velocity
-    error std from 0.054 to 0.067 m/s (not understood yet): 0 may suit such a camera."""
+    the optimised landmarks that at least two window keyframes see, so that they agree with the
+    keyframes on both sides of them. 0: frames keep the poses they were tracked with. On 18
+    simulated campus-dynamic seeds (71-88, RANSAC seeds 0 and 1 averaged), 1 against 0:
+    velocity error std -35% [-39%, -30%] with the gate off, -33% with the whole gate, ATE
+    unchanged (keyframes do not move); about 1.4 ms a frame. Using every mapped landmark
+    instead gave -23% there and raised the real KITTI excerpt's velocity error from 0.054 to
+    0.067 m/s (landmarks one keyframe sees have a depth the adjustment cannot fix). 2 against
+    1: +2% [-3%, +8%] (RANSAC seed 0, in a version that re-posed by RANSAC on every landmark)."""
 
     def __post_init__(self):
         if self.repose_intervals < 0:
