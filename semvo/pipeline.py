@@ -485,8 +485,8 @@ class Odometry:
         They were posed against the map before this bundle adjustment, which moved both
         keyframes and the landmarks; on simulated runs the velocity error grew with the distance
         from the previous keyframe and peaked at the step into the next one. Landmarks that one
-        keyframe sees (mapped against a later frame) are left out: the adjustment cannot fix
-        their depth, and with them the in-between frames of the real KITTI excerpt came out
+        keyframe sees (mapped against a later frame) are left out: the adjustment hardly
+        constrains their depth, and with them the in-between frames of the real KITTI excerpt came out
         rougher than before re-posing. The frames stay attached to `previous`; `keyframe`'s
         relative pose is reset to the optimised one, so the blending of `frame_poses` starts
         from agreement and spreads only later corrections.
