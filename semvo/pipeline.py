@@ -109,7 +109,6 @@ class Odometry:
         self._next_kf_id = 0
         # (t, T_world_cam) of the good frames of the last reattach_speed_window_s, at least 2
         self._last_good: list[tuple[float, np.ndarray]] = []
-        self._frames_since_keyframe = 0
         self._unsettled: list[FrameStats] = []
         self._inlier_ids = np.zeros(0, np.int64)
         self._outlier_ids = np.zeros(0, np.int64)
@@ -374,10 +373,9 @@ class Odometry:
         bearings: np.ndarray,
         prior: np.ndarray | None,
     ):
-        mapped = np.array([int(i) in segment.points_seg for i in ids], dtype=bool)
+        mapped, points = _mapped_points(segment, ids)
         if mapped.sum() < max(self.config.tracking.min_inliers, 4):
             return None, 0, ids[mapped], np.zeros(int(mapped.sum()), bool)
-        points = np.array([segment.points_seg[int(i)] for i in ids[mapped]])
         rng = np.random.default_rng(self.config.seed + frame_index)
         estimate = estimate_absolute_pose(bearings[mapped], points, self.ransac, rng, prior)
         inliers = int(estimate.inliers.sum())
@@ -439,7 +437,6 @@ class Odometry:
         config = self.config.keyframes
         segment = self.segments[-1]
         last = segment.keyframes[-1]
-        self._frames_since_keyframe += 1
         common = [i for i, track_id in enumerate(ids) if int(track_id) in last.observations]
         landmarks_last = sum(1 for track_id in last.observations if track_id in segment.points_seg)
         landmarks_now = sum(1 for track_id in ids if int(track_id) in segment.points_seg)
@@ -450,7 +447,7 @@ class Odometry:
             parallax = float(np.median(angle_between_deg(b_kf, bearings[common])))
         if not (
             parallax >= config.min_parallax_deg
-            or self._frames_since_keyframe >= config.max_interval_frames
+            or len(self._since_keyframe) >= config.max_interval_frames  # this frame included
             or landmarks_now < config.min_landmark_fraction * max(landmarks_last, 1)
         ):
             return False
@@ -492,9 +489,8 @@ class Odometry:
         from agreement and spreads only later corrections.
         """
         for item in tracked:
+            # Entries of segment.frames are only appended once tracking runs: `position` holds.
             frame_index, t, kf_id, T_kf_cam = segment.frames[item.position]
-            if kf_id != previous.kf_id or frame_index != item.frame_index:
-                continue  # entries are only appended once tracking runs; never rewrite another's
             use = np.isin(item.ids, refined)
             T_seg_cam = self._refine_on_map(
                 segment, item.ids[use], item.bearings[use], previous.T_seg_cam @ T_kf_cam
@@ -513,11 +509,10 @@ class Odometry:
         bearings [N, 3] lie within `_REPOSE_GATE` RANSAC thresholds of their landmarks, then
         again on those within one threshold of the refined pose; None with fewer than
         `tracking.min_inliers` of them."""
-        mapped = np.array([int(i) in segment.points_seg for i in ids], dtype=bool)
+        mapped, points = _mapped_points(segment, ids)
         min_inliers = max(self.config.tracking.min_inliers, 4)
         if mapped.sum() < min_inliers:
             return None
-        points = np.array([segment.points_seg[int(i)] for i in ids[mapped]])
         bearings = bearings[mapped]
         for gate in (_REPOSE_GATE, 1.0):
             errors_deg = angle_between_deg(bearings, (points - T_seg_cam[:3, 3]) @ T_seg_cam[:3, :3])
@@ -556,7 +551,6 @@ class Odometry:
         )
         self._next_kf_id += 1
         segment.keyframes.append(keyframe)
-        self._frames_since_keyframe = 0
         return keyframe
 
     def _triangulate_new(self, segment: Segment, ids, bearings, T_seg_cam) -> None:
@@ -623,6 +617,13 @@ class Odometry:
             for frame_index, t, T_seg_cam in frame_poses(segment, optimised):
                 frames.append((frame_index, t, sim3.apply_pose(T_seg_cam)))
         return as_result(frames, keyframes)
+
+
+def _mapped_points(segment: Segment, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """bool [N], which of the track `ids` [N] have a landmark, and those landmarks [M, 3] (seg)."""
+    mapped = np.array([int(i) in segment.points_seg for i in ids], dtype=bool)
+    points = np.array([segment.points_seg[int(i)] for i in ids[mapped]]).reshape(-1, 3)
+    return mapped, points
 
 
 def _seen_twice(keyframes: list[Keyframe]) -> np.ndarray:
