@@ -82,6 +82,33 @@ class TrackingConfig:
     scale across a tracking loss)."""
     landmark_max_outlier_frames: int = 2
     """A landmark that is a RANSAC outlier in this many frames is dropped."""
+    refind_lost_landmarks: bool = True
+    """Look again for the landmarks of the newest keyframes whose tracks were lost (e.g. behind
+    a passing person): KLT from the newest of `refind_template_keyframes` keyframes that
+    observed each one, started where the frame's pose projects it; those found are tracked
+    again under their old ids. A landmark not found is looked for again after 1, 2, 4, then
+    every 8 frames. On 18 simulated campus-dynamic seeds (71-88, 500 frames at 1280x960, RANSAC
+    seeds 0 and 1 averaged), on against off, 90% paired bootstrap intervals: ATE -42% [-57%,
+    -24%] with the gate off and -46% [-60%, -29%] with the whole gate; velocity error std -7%
+    [-15%, +2%] and -14% [-24%, -5%]. The whole gate against the gate off, both with it: ATE
+    +10% [-14%, +41%], velocity error -3% [-12%, +6%] (within chance)."""
+    refind_every_frames: int = 2
+    """Look for them at every keyframe and every this many frames between. 1 (every frame) cost
+    about 0.4 ms a frame more at 640x480 and gave, on the runs above, ATE -24% [-45%, +6%] and
+    -46%, velocity error -5% and -14% (gate off, whole gate)."""
+    refind_template_keyframes: int = 3
+    """The newest window keyframes whose images serve as templates (the frame's own keyframe
+    excluded)."""
+    refind_max_error_px: float = 3.0
+    """A landmark found again must lie within this many pixels (as an angle, like
+    `ransac_threshold_px`) of its projection."""
+
+    def __post_init__(self):
+        if self.refind_max_error_px <= 0:
+            raise ValueError(f"refind_max_error_px must be > 0, got {self.refind_max_error_px}")
+        if self.refind_template_keyframes < 1 or self.refind_every_frames < 1:
+            raise ValueError("need refind_template_keyframes >= 1 and refind_every_frames >= 1, got "
+                             f"{self.refind_template_keyframes} and {self.refind_every_frames}")
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,9 @@ then refinement) -> keyframes with triangulated landmarks -> gtsam sliding-windo
 adjustment on bearings, anchored by fixed older keyframes that see the window's landmarks -> a
 pose graph over all keyframes; frames between two keyframes are posed again against the map
 of the later keyframe's bundle adjustment, then take both keyframes' later corrections, blended
-by time. A tracking failure starts a new segment, attached to the last good pose with
+by time. Landmarks whose tracks were lost (an occluder passed) are looked for again where the
+frame's pose projects them, by KLT from a recent keyframe's image, and tracked again under their
+old ids. A tracking failure starts a new segment, attached to the last good pose with
 its scale matched to the speed of the last second before the loss (a constant-acceleration
 fit).
 
@@ -26,7 +28,7 @@ import numpy as np
 
 from semvo.backend import WindowProblem, optimize_window
 from semvo.camera import Camera
-from semvo.classes import ClassTable
+from semvo.classes import UNKNOWN_LABEL, ClassTable
 from semvo.config import KeyframeConfig, OdometryConfig
 from semvo.frontend import DetectorConfig, FeatureTracker, GateResult, SemanticGate
 from semvo.geometry import (
@@ -55,6 +57,10 @@ from semvo.pose_math import Sim3, angle_between_deg, extrapolate_pose, pixel_ang
 # Re-posing a frame starts from the landmarks within this many RANSAC thresholds of its old pose
 # (the bundle adjustment moved the map under it by more than one threshold).
 _REPOSE_GATE = 5.0
+# A landmark found again on a pixel that a live track is within this distance of is left to it.
+_REFIND_MIN_SEPARATION_PX = 2.0
+# Frames between two looks for a landmark that keeps not being found, at most.
+_REFIND_MAX_WAIT = 8
 
 
 class State(Enum):
@@ -83,6 +89,16 @@ class _Tracked:
     ids: np.ndarray
     bearings: np.ndarray
     position: int
+
+
+@dataclass
+class _Template:
+    """A keyframe as a template for finding its landmarks again: its image (`FeatureTracker.image`)
+    and the pixels [M, 2] of its observations, by track ids [M] in increasing order."""
+
+    image: np.ndarray
+    ids: np.ndarray
+    pixels: np.ndarray
 
 
 class Odometry:
@@ -120,6 +136,14 @@ class Odometry:
         # (policy_verifies_motion): their ids, by the latest verdict, and those caught moving.
         self._movable_ids: set[int] = set()
         self._caught_moving: set[int] = set()
+        # Finding lost landmarks again (tracking.refind_lost_landmarks): the newest keyframes'
+        # templates by kf_id, and the semantic reference (ref_label, ref_set) of each track.
+        self._templates: dict[int, _Template] = {}
+        # by track id: the frame (frames_processed) from which a landmark that was not found may
+        # be looked for again, and how often in a row it was not found
+        self._refind_after = np.zeros(0, np.int64)
+        self._refind_misses = np.zeros(0, np.int64)
+        self._references: dict[int, tuple[int, int]] = {}
 
     # --- the stream ---------------------------------------------------------------------------
     def step(self, frame: Frame) -> list[FrameStats]:
@@ -172,6 +196,13 @@ class Odometry:
             lost = pose is None
             if not lost:
                 keyframe = self._maybe_keyframe(frame, ids, bearings, pose, grey)
+                tracking = self.config.tracking
+                if (
+                    not keyframe
+                    and tracking.refind_lost_landmarks
+                    and self.frames_processed % tracking.refind_every_frames == 0
+                ):
+                    self._refind_lost(self.segments[-1], pose, frame.semantics)
         self.last_info = self._frame_info(
             frame, tracks, usable_by_semantics, pose if not lost else None, keyframe
         )
@@ -464,8 +495,131 @@ class Odometry:
             for previous, following, tracked in self._intervals:
                 self._repose_between(segment, previous, following, tracked, refined)
         self._since_keyframe = []
+        refind = self.config.tracking.refind_lost_landmarks
+        if refind:
+            self._refind_lost(segment, keyframe.T_seg_cam, frame.semantics, keyframe)
         self._replenish_at(keyframe, grey)
+        if refind:
+            # Its observations are complete now (replenished and found corners included).
+            ids = np.fromiter(keyframe.observations, np.int64, len(keyframe.observations))
+            order = np.argsort(ids)
+            pixels, _ = self.camera.project(np.array(list(keyframe.observations.values())).reshape(-1, 3))
+            self._templates[keyframe.kf_id] = _Template(self.tracker.image, ids[order], pixels[order])
+            newest = {kf.kf_id for kf in segment.keyframes[-self.config.tracking.refind_template_keyframes :]}
+            self._templates = {k: v for k, v in self._templates.items() if k in newest}
         return True
+
+    def _refind_lost(
+        self,
+        segment: Segment,
+        T_seg_cam: np.ndarray,
+        labels: np.ndarray | None,
+        keyframe: Keyframe | None = None,
+    ) -> None:
+        """Track again the landmarks of the newest window keyframes that lost their tracks and
+        that this frame (pose `T_seg_cam`; `keyframe` if it just became one) should see: KLT
+        from the newest of `refind_template_keyframes` keyframes that observed each one,
+        started at its projection (`FeatureTracker.find`). A landmark counts as found within
+        `refind_max_error_px` of its projection, back on its own class (`SemanticGate.agrees`,
+        labels uint8 [H, W] or None) and not on a pixel that a mapped track holds; a track
+        without a landmark on that pixel (a replenishment found the corner again) hands it
+        back. Found tracks continue as newborns with their old ids; a keyframe observes them at
+        once (`_replenish_at`).
+
+        Why: a person or car passing in front of static structure ends its tracks; without this
+        the structure returns under new tracks that need new triangulations, and the map near
+        the path thins out (on simulated campus runs, 20.8 tracks died a frame against 11.2 in
+        the same world without agents).
+        """
+        tracks = self.tracker.tracks
+        if len(self._refind_after) <= self.tracker.next_id:
+            grown = max(2 * len(self._refind_after), self.tracker.next_id + 1)
+            self._refind_after = np.pad(self._refind_after, (0, grown - len(self._refind_after)))
+            self._refind_misses = np.pad(self._refind_misses, (0, grown - len(self._refind_misses)))
+        known = tracks.ref_set != 0
+        if known.any():
+            self._references.update(
+                zip(tracks.ids[known].tolist(), zip(tracks.ref_label[known].tolist(),
+                                                    tracks.ref_set[known].tolist(), strict=True), strict=True)
+            )
+        window = segment.keyframes[-self.config.keyframes.window_size :]
+        templates = window[:-1] if keyframe is not None else window
+        templates = templates[::-1][: self.config.tracking.refind_template_keyframes]
+        # by track id: to be looked for (not alive, not waiting, not taken by a newer template)
+        wanted = self._refind_after[: self.tracker.next_id] <= self.frames_processed
+        wanted[tracks.ids] = False
+        images, template_of, candidate_ids, template_pixels = [], [], [], []
+        for template_kf in templates:
+            template = self._templates.get(template_kf.kf_id)
+            if template is None:
+                continue
+            ids = np.fromiter(template_kf.observations, np.int64, len(template_kf.observations))
+            ids = ids[wanted[ids]]
+            ids = ids[np.fromiter((i in segment.points_seg for i in ids.tolist()), bool, len(ids))]
+            if len(ids) == 0:
+                continue
+            wanted[ids] = False
+            template_of.append(np.full(len(ids), len(images)))
+            images.append(template.image)
+            candidate_ids.append(ids)
+            template_pixels.append(template.pixels[np.searchsorted(template.ids, ids)])
+        if not images:
+            return
+        ids = np.concatenate(candidate_ids)
+        points = np.array([segment.points_seg[int(i)] for i in ids])
+        predicted_bearings = points - T_seg_cam[:3, 3]
+        predicted_bearings /= np.linalg.norm(predicted_bearings, axis=1, keepdims=True)
+        predicted_bearings = predicted_bearings @ T_seg_cam[:3, :3]
+        predicted, use = self.camera.project(predicted_bearings)
+        template_pixels = np.concatenate(template_pixels)
+        use &= np.all(np.isfinite(template_pixels), axis=1)
+        if not use.any():
+            return
+        ids, predicted_bearings = ids[use], predicted_bearings[use]
+        pixels, found = self.tracker.find(
+            images, template_pixels[use], predicted[use], np.concatenate(template_of)[use]
+        )
+        bearings = self.camera.unproject(pixels.astype(np.float64))
+        found &= np.all(np.isfinite(bearings), axis=1)
+        max_error_deg = self.config.tracking.refind_max_error_px * pixel_angle_deg(self.camera)
+        found[found] &= angle_between_deg(bearings[found], predicted_bearings[found]) < max_error_deg
+        # Most landmarks looked for are not visible (gone behind static structure, or changed too
+        # much): look again after 1, 2, 4, then every `_REFIND_MAX_WAIT` frames.
+        missed = ids[~found]
+        self._refind_misses[missed] += 1
+        wait = np.minimum(2 ** (self._refind_misses[missed] - 1), _REFIND_MAX_WAIT)
+        self._refind_after[missed] = self.frames_processed + wait
+        self._refind_misses[ids[found]] = 0
+        ids, pixels = ids[found], pixels[found]
+        if len(ids) == 0:
+            return
+        unknown = (UNKNOWN_LABEL, 0)
+        references = np.array([self._references.get(int(i), unknown) for i in ids], dtype=np.uint64)
+        ref_label, ref_set = references[:, 0].astype(np.uint8), references[:, 1]
+        free = self.gate.agrees(ref_set, pixels, labels)
+        if len(tracks) and free.any():
+            # A track born on the landmark's pixel since (a replenishment found the corner
+            # again) hands it back if it has no landmark of its own; a mapped one keeps it.
+            rows = np.flatnonzero(free)
+            squared = np.sum((pixels[rows, None, :] - tracks.pixels[None, :, :]) ** 2, axis=2)
+            nearest = np.argmin(squared, axis=1)
+            distance = np.sqrt(squared[np.arange(len(rows)), nearest])
+            close = distance <= _REFIND_MIN_SEPARATION_PX
+            mapped = np.array([int(i) in segment.points_seg for i in tracks.ids[nearest]], dtype=bool)
+            free[rows[close & mapped]] = False
+            handing = close & ~mapped
+            # one landmark per such track: the first found
+            _, first = np.unique(nearest[handing], return_index=True)
+            dropped = np.flatnonzero(handing)
+            dropped = np.setdiff1d(dropped, dropped[first])
+            free[rows[dropped]] = False
+            replaced = np.zeros(len(tracks), dtype=bool)
+            replaced[nearest[handing]] = True
+            if replaced.any():
+                self.tracker.remove(replaced)
+        self.tracker.revive(ids[free], pixels[free], ref_label[free], ref_set[free])
+        if keyframe is not None:
+            self._references = {i: r for i, r in self._references.items() if i in segment.points_seg}
 
     def _repose_between(
         self,

@@ -210,6 +210,20 @@ class SemanticGate:
             self._observe(tracks, labels_annular, fresh)
         return self._verdict(tracks)
 
+    def agrees(self, ref_set: np.ndarray, pixels: np.ndarray,
+               labels_annular: np.ndarray | None) -> np.ndarray:
+        """bool [N]: with label consistency on, whether the label windows at `pixels` [N, 2]
+        intersect the reference sets `ref_set` (uint64 [N]); unknown on either side agrees, and
+        everything agrees when consistency is off or there are no labels. For a lost track
+        found again: it must be back on its own class."""
+        agree = np.ones(len(ref_set), dtype=bool)
+        if labels_annular is None or not self.config.consistency or len(ref_set) == 0:
+            return agree
+        sets, _ = sample_label_sets(np.asarray(labels_annular), pixels, self.config.window_px,
+                                    self.bit_of_label)
+        ref_set = np.asarray(ref_set, dtype=np.uint64)
+        return (sets == 0) | (ref_set == 0) | ((sets & ref_set) != 0)
+
     def detection_mask(self, labels_annular: np.ndarray | None) -> np.ndarray | None:
         """bool [H, W], where the policy would drop a corner born there: pixels of the dropped
         classes (LABEL mode: a newborn's reference is its own pixel's class), and in WINDOW mode

@@ -19,6 +19,10 @@ measured first (`ImageRotation`, phase correlation of polar images, ~0.3 ms), an
         bearings_prev = camera.unproject(tracks.prev_pixels[matched])
         bearings_cur = camera.unproject(tracks.pixels[matched])
 
+`find` looks for points of an older frame (a keyframe's image) in the latest one from a guess
+of where they are, and `revive` tracks lost features again under their old ids: the odometry
+uses both to find landmarks again after an occluder has passed.
+
 The returned `Tracks` is the tracker's state for that frame: read it, let `SemanticGate.update`
 write its semantic fields, but do not modify the geometry arrays.
 """
@@ -134,6 +138,11 @@ class ImageRotation:
         return -shift_rows * 360.0 / self.ANGLE_BINS, float(response)
 
 
+# Side of the tiles `FeatureTracker.find` runs KLT on, pixels: the KLT window at one pyramid
+# level stays inside (2 x 11 px).
+_FIND_TILE_PX = 40
+
+
 class FeatureTracker:
     """Detects, tracks (KLT, forward-backward checked) and replenishes features; deterministic.
 
@@ -214,6 +223,117 @@ class FeatureTracker:
         self._grey, self._ncc_image, self._polar = grey, ncc_image, polar
         if first or self.needs_replenish():
             self.replenish(avoid=avoid)
+        return self._tracks
+
+    @property
+    def next_id(self) -> int:
+        """The id the next new track gets (every id below it has been given out)."""
+        return self._next_id
+
+    @property
+    def image(self) -> np.ndarray | None:
+        """The latest frame as KLT sees it (uint8 [H, W], the surround filled), or None."""
+        return self._grey
+
+    def find(self, templates: np.ndarray | list[np.ndarray], template_pixels: np.ndarray,
+             predicted_pixels: np.ndarray, template_of: np.ndarray | None = None,
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """Find points of older frames in the latest one, e.g. landmarks lost behind an
+        occluder, from a good guess of where they are (their projection).
+
+        Args:
+            templates: an older frame's `image` (uint8 [H, W]), or a list of them.
+            template_pixels: float [N, 2], the points in their templates.
+            predicted_pixels: float [N, 2], where they should be in the latest frame, within
+                about `window_px` pixels.
+            template_of: int [N], each point's template in `templates` (a list); default 0.
+        Returns:
+            (pixels float32 [N, 2] in the latest frame, found bool [N]): KLT from the guess, with
+            the forward-backward, valid-mask and appearance (`min_ncc`) checks of `track`.
+
+        KLT runs once on mosaics of small tiles, one per point (cost independent of the image
+        size): the template's tile is turned about the point by the point's turn about the
+        image centre between the two frames (cameras with an image centre: a yaw turns the
+        whole annular image, and KLT's windows follow translation only), the latest frame's
+        tile is cut around the guess. One pyramid level: the guess is close.
+        """
+        templates = [templates] if isinstance(templates, np.ndarray) else list(templates)
+        template_pixels = np.asarray(template_pixels, np.float64).reshape(-1, 2)
+        predicted_pixels = np.asarray(predicted_pixels, np.float64).reshape(-1, 2)
+        n = len(template_pixels)
+        template_of = np.zeros(n, np.intp) if template_of is None else np.asarray(template_of, np.intp)
+        found = np.zeros(n, dtype=bool)
+        if self._grey is None or n == 0:
+            return predicted_pixels.astype(np.float32), found
+        side, half = _FIND_TILE_PX, _FIND_TILE_PX // 2
+        columns = int(np.ceil(np.sqrt(n)))
+        rows = int(np.ceil(n / columns))
+        tile_origin = np.stack([np.arange(n) % columns, np.arange(n) // columns], axis=1) * side
+        turn = np.zeros(n)
+        if self._rotation is not None:
+            centre = np.array(self._rotation.centre)
+            before, after = template_pixels - centre, predicted_pixels - centre
+            turn = np.arctan2(after[:, 1], after[:, 0]) - np.arctan2(before[:, 1], before[:, 0])
+        # Tile pixel d from the tile centre shows the template at template_pixel + R(-turn) d
+        # (image coordinates, y down): the template turned about the point into the new view.
+        d = np.arange(side, dtype=np.float32) - half
+        c, s = np.cos(turn).astype(np.float32)[:, None, None], np.sin(turn).astype(np.float32)[:, None, None]
+        pixels32 = template_pixels.astype(np.float32)
+        map_x = pixels32[:, 0, None, None] + c * d[None, None, :] + s * d[None, :, None]
+        map_y = pixels32[:, 1, None, None] - s * d[None, None, :] + c * d[None, :, None]
+        tiles = np.empty((n, side, side), np.uint8)
+        for index, template in enumerate(templates):
+            mine = np.flatnonzero(template_of == index)
+            if len(mine):
+                turned = cv2.remap(template, map_x[mine].reshape(-1, side), map_y[mine].reshape(-1, side),
+                                   cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+                tiles[mine] = turned.reshape(-1, side, side)
+        template_mosaic = _mosaic(tiles, rows, columns, 0)
+        grey = self._grey
+        cut = np.floor(predicted_pixels).astype(np.intp) - half  # top-left corner of the cut
+        offsets = np.arange(side, dtype=np.intp)
+        ys = np.clip(cut[:, 1, None] + offsets, 0, grey.shape[0] - 1)
+        xs = np.clip(cut[:, 0, None] + offsets, 0, grey.shape[1] - 1)
+        current_mosaic = _mosaic(grey[ys[:, :, None], xs[:, None, :]], rows, columns, 0)
+        p0 = (tile_origin + half).astype(np.float32).reshape(-1, 1, 2)
+        guess = (tile_origin + predicted_pixels - cut).astype(np.float32).reshape(-1, 1, 2)
+        lk = dict(self._lk, maxLevel=1)
+        flags = cv2.OPTFLOW_USE_INITIAL_FLOW
+        p1, status, _ = cv2.calcOpticalFlowPyrLK(template_mosaic, current_mosaic, p0, guess.copy(),
+                                                 flags=flags, **lk)
+        back_guess = (p1 - (guess - p0)).astype(np.float32)
+        pb, status_b, _ = cv2.calcOpticalFlowPyrLK(current_mosaic, template_mosaic, p1, back_guess,
+                                                   flags=flags, **lk)
+        p1, pb, p0 = p1.reshape(-1, 2), pb.reshape(-1, 2), p0.reshape(-1, 2)
+        pixels = p1 - tile_origin + cut
+        within = np.all(np.abs(p1 - tile_origin - half) < half - self.config.window_px // 2, axis=1)
+        found = (status.ravel() == 1) & (status_b.ravel() == 1) & np.all(np.isfinite(p1), axis=1) & within
+        found &= np.linalg.norm(pb - p0, axis=1) <= self.config.fb_threshold_px
+        found &= self._inside(pixels, found)
+        if self.config.min_ncc > 0 and found.any():
+            idx = np.flatnonzero(found)
+            patch = self.config.ncc_window_px // 2
+            ncc = patch_ncc(sample_patches(self._appearance_image(template_mosaic), p0[idx], patch),
+                            sample_patches(self._appearance_image(current_mosaic), p1[idx], patch))
+            found[idx[ncc < self.config.min_ncc]] = False
+        return pixels.astype(np.float32), found
+
+    def revive(self, ids: np.ndarray, pixels: np.ndarray, ref_label: np.ndarray | None = None,
+               ref_set: np.ndarray | None = None) -> Tracks:
+        """Track again, from the latest frame on, features lost earlier (`ids` [N], not alive,
+        from this tracker) at `pixels` [N, 2] of the latest frame, as newborns (age 0) that keep
+        their semantic reference (`ref_label` uint8 [N], `ref_set` uint64 [N]) if given."""
+        ids = np.asarray(ids, dtype=np.int64)
+        if len(ids) == 0:
+            return self._tracks
+        if np.any(ids >= self._next_id) or np.any(ids < 0):
+            raise ValueError("revive() takes ids this tracker gave out")
+        revived = Tracks.new(self._tracks.frame, ids, pixels)
+        if ref_label is not None:
+            revived.ref_label = np.asarray(ref_label, dtype=np.uint8).copy()
+        if ref_set is not None:
+            revived.ref_set = np.asarray(ref_set, dtype=np.uint64).copy()
+        self._tracks = self._tracks.merge(revived)
         return self._tracks
 
     def needs_replenish(self) -> bool:
@@ -354,6 +474,15 @@ class FeatureTracker:
         idx, cols, rows = idx[in_image], cols[in_image], rows[in_image]
         inside[idx] = self._track_mask[rows, cols]
         return inside
+
+
+def _mosaic(tiles: np.ndarray, rows: int, columns: int, fill) -> np.ndarray:
+    """[rows * k, columns * k]: tiles [N, k, k] laid out row by row, empty places `fill`."""
+    count, side = tiles.shape[0], tiles.shape[1]
+    padded = np.full((rows * columns, side, side), fill, dtype=tiles.dtype)
+    padded[:count] = tiles
+    laid_out = padded.reshape(rows, columns, side, side).transpose(0, 2, 1, 3)
+    return laid_out.reshape(rows * side, columns * side)
 
 
 def sample_patches(image: np.ndarray, pixels: np.ndarray, half: int) -> np.ndarray:

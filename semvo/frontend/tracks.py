@@ -89,6 +89,17 @@ class Tracks:
         return Tracks(frame=self.frame, **{name: np.concatenate([getattr(self, name), getattr(other, name)])
                                            for name in self._arrays()})
 
+    def merge(self, other: Tracks) -> Tracks:
+        """A copy with `other`'s rows (ids not in `self`) added, rows sorted by id again."""
+        ids = np.concatenate([self.ids, other.ids])
+        order = np.argsort(ids, kind="stable")
+        if len(ids) > 1 and np.any(np.diff(ids[order]) == 0):
+            raise ValueError("merged tracks must have ids that are not alive")
+        return Tracks(frame=self.frame, **{
+            name: np.concatenate([getattr(self, name), getattr(other, name)])[order]
+            for name in self._arrays()
+        })
+
     @property
     def matched(self) -> np.ndarray:
         """bool [N]: the track was also seen in the previous frame (prev_pixels is valid)."""

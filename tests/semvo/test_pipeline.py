@@ -11,6 +11,7 @@ from semvo.backend import WindowConfig, optimize_window
 from semvo.camera import load_calibration
 from semvo.classes import ClassTable
 from semvo.config import KeyframeConfig, make_config, with_semantics
+from semvo.config_io import ConfigError
 from semvo.geometry import so3_exp, so3_log
 from semvo.io import Frame, Sequence
 from semvo.io.images import read_image
@@ -231,6 +232,39 @@ def test_posing_frames_again_lowers_the_velocity_error(cylinder_sequence):
     assert rms[True] < 0.95 * rms[False], rms
 
 
+@pytest.mark.parametrize("refind", [True, False])
+def test_landmarks_whose_tracks_were_lost_are_found_again(cylinder_sequence, refind):
+    """Half of the mapped tracks are cut off at frame 30 (as if an occluder had passed): with
+    `refind_lost_landmarks` most of them are tracked again under their old ids at the next
+    frame, where their landmarks project; without it none comes back."""
+    sequence = Sequence(cylinder_sequence)
+    config = make_config("default", {"tracking": {"refind_lost_landmarks": refind, "refind_every_frames": 1}})
+    odometry = Odometry(config, sequence.camera)
+    frames = list(sequence)
+    for frame in frames[:31]:
+        odometry.step(frame)
+    tracks, segment = odometry.tracker.tracks, odometry.segments[-1]
+    mapped = np.array([int(i) in segment.points_seg for i in tracks.ids])
+    cut = mapped & (np.arange(len(tracks)) % 2 == 0)
+    cut_ids = tracks.ids[cut]
+    assert len(cut_ids) > 40
+    odometry.tracker.remove(cut)
+    odometry.step(frames[31])
+    back = np.isin(odometry.tracker.tracks.ids, cut_ids)
+    if not refind:
+        assert not back.any()
+        return
+    assert back.sum() > 0.6 * len(cut_ids)
+    # They are where the frame's pose projects their landmarks.
+    T_seg_cam = odometry._last_good[-1][1]  # the first segment is the world
+    points = np.array([segment.points_seg[int(i)] for i in odometry.tracker.tracks.ids[back]])
+    projected, _ = sequence.camera.project((points - T_seg_cam[:3, 3]) @ T_seg_cam[:3, :3])
+    errors = np.linalg.norm(odometry.tracker.tracks.pixels[back] - projected, axis=1)
+    assert np.median(errors) < 0.5
+    result = odometry.result()
+    assert len(result.timestamps) == 32
+
+
 def test_blend_poses_follows_the_rotation_geodesic():
     T_a, T_b = np.eye(4), np.eye(4)
     T_b[:3, :3] = so3_exp(np.array([0.0, 0.0, 0.6]))
@@ -431,3 +465,13 @@ def test_class_policy_that_verifies_motion_keeps_a_parked_car_and_not_a_moving_o
     assert states["verify"][moving, rejected] > 0  # caught moving, dropped for good
     assert states["verify"][moving, outlier] < 0.5 * states["none"][moving, outlier]
     assert states["verify"][moving, inlier] < states["none"][moving, inlier]
+
+
+@pytest.mark.parametrize(("overrides", "message"), [
+    ({"refind_every_frames": 0}, "refind_every_frames >= 1"),
+    ({"refind_template_keyframes": 0}, "refind_template_keyframes >= 1"),
+    ({"refind_max_error_px": 0.0}, "refind_max_error_px must be > 0"),
+])
+def test_refind_settings_are_checked(overrides, message):
+    with pytest.raises(ConfigError, match=f"config.tracking: .*{message}"):
+        make_config("default", {"tracking": overrides})

@@ -280,3 +280,16 @@ def test_tracker_replenishes_off_the_dropped_classes(class_table, pal_camera, sc
     tracks = tracker.track(image, avoid=gate.detection_mask(labels))
     assert len(tracks) > 40
     assert np.all(tracks.pixels[:, 0] >= 160 - 0.5)
+
+
+def test_a_track_found_again_must_be_back_on_its_class(class_table, gate):
+    """`agrees`: a lost building track found again agrees on the building or at its boundary,
+    not inside the car now in front of it; unknown references and missing labels agree."""
+    labels = split_labels(50, left=CAR, right=BUILDING)
+    building = gate.bit_of_label[BUILDING]
+    ref_set = np.array([building, building, building, 0], dtype=np.uint64)
+    pixels = np.array([[80.0, 60.0], [49.0, 60.0], [20.0, 60.0], [20.0, 60.0]])
+    np.testing.assert_array_equal(gate.agrees(ref_set, pixels, labels), [True, True, False, True])
+    assert gate.agrees(ref_set, pixels, None).all()
+    off = SemanticGate(SemanticGateConfig(consistency=False), class_table)
+    assert off.agrees(ref_set, pixels, labels).all()

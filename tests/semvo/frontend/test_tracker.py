@@ -261,3 +261,67 @@ def test_a_frame_that_loses_every_track_is_survived(pal_camera, scenes):
     lost = tracker.track(blank)
     assert len(lost) == 0 and len(tracker.lost_ids) == 150
     assert len(tracker.track(textured)) == 150
+
+
+def test_find_locates_older_points_after_a_turn_and_a_shift(pal_camera, scenes):
+    """Points of frame 0 found in a frame turned by 30 deg about the centre and shifted, from
+    guesses up to 3 px off: KLT on the turned template tiles lands on the truth."""
+    texture = scenes.make_texture(seed=5)
+    tracker = FeatureTracker(pal_camera, DETECTOR, CONFIG)
+    first = tracker.track(scenes.masked(scenes.warp(texture)[0], pal_camera))
+    template = tracker.image.copy()
+    image, matrix = scenes.warp(texture, 30.0, (2.0, -1.0))
+    tracker.track(scenes.masked(image, pal_camera))
+    truth = scenes.apply(matrix, first.pixels)
+    inside = pal_camera.project(pal_camera.unproject(truth))[1]
+    guess = truth + np.random.default_rng(0).uniform(-3, 3, truth.shape)
+    pixels, found = tracker.find(template, first.pixels[inside], guess[inside])
+    assert found.mean() > 0.8
+    errors = np.linalg.norm(pixels[found] - truth[inside][found], axis=1)
+    assert np.median(errors) < 0.05 and np.percentile(errors, 95) < 0.2
+
+
+def test_find_does_not_find_points_behind_an_occluder(pal_camera, scenes):
+    """Where a flat grey occluder now covers the points, or the guess lies on other texture,
+    nothing is found."""
+    texture = scenes.make_texture(seed=6)
+    tracker = FeatureTracker(pal_camera, DETECTOR, CONFIG)
+    first = tracker.track(scenes.masked(scenes.warp(texture)[0], pal_camera))
+    template = tracker.image.copy()
+    image = scenes.warp(texture, 0.0, (1.0, 0.5))[0].copy()
+    image[:, :160] = 90  # the left half occluded
+    tracker.track(scenes.masked(image, pal_camera))
+    truth = first.pixels + np.float32([1.0, 0.5])
+    left = truth[:, 0] < 150
+    _, found = tracker.find(template, first.pixels, truth)
+    assert not found[left].any()
+    assert found[~left].mean() > 0.8
+    # From guesses 30 px off (outside their tiles) hardly any is found (the odometry also
+    # checks a found point against its projection).
+    _, far = tracker.find(template, first.pixels[~left], truth[~left] + np.float32([0.0, 30.0]))
+    assert far.mean() < 0.05
+
+
+def test_revive_tracks_old_ids_again_in_id_order(pal_camera, scenes):
+    texture = scenes.make_texture(seed=7)
+    tracker = FeatureTracker(pal_camera, DETECTOR, CONFIG)
+    tracks = tracker.track(scenes.masked(scenes.warp(texture)[0], pal_camera))
+    drop = np.zeros(len(tracks), bool)
+    drop[::3] = True
+    gone_ids, gone_pixels = tracks.ids[drop], tracks.pixels[drop]
+    tracker.remove(drop)
+    revived = tracker.revive(gone_ids, gone_pixels, ref_label=np.full(len(gone_ids), 4),
+                             ref_set=np.full(len(gone_ids), 16, np.uint64))
+    assert np.all(np.diff(revived.ids) > 0) and len(revived) == len(tracks)
+    rows = np.isin(revived.ids, gone_ids)
+    assert np.all(revived.age[rows] == 0) and np.all(revived.ref_label[rows] == 4)
+    assert np.all(revived.ref_set[rows] == 16) and np.all(revived.ref_set[~rows] == 0)
+    image, matrix = scenes.warp(texture, 0.0, (2.0, 1.0))
+    moved = tracker.track(scenes.masked(image, pal_camera))
+    again = np.isin(moved.ids, gone_ids)
+    assert again.sum() > 0.9 * len(gone_ids)
+    assert np.median(errors_against_truth(moved.select(again), matrix, scenes)) < 0.05
+    with pytest.raises(ValueError, match="not alive"):
+        tracker.revive(moved.ids[:1], moved.pixels[:1])
+    with pytest.raises(ValueError, match="gave out"):
+        tracker.revive(np.array([10_000]), np.zeros((1, 2)))
