@@ -83,22 +83,26 @@ class TrackingConfig:
     landmark_max_outlier_frames: int = 2
     """A landmark that is a RANSAC outlier in this many frames is dropped."""
     refind_lost_landmarks: bool = True
-    """Look again for the landmarks of the newest keyframes whose tracks were lost (e.g. behind
-    a passing person): KLT from the newest of `refind_template_keyframes` keyframes that
-    observed each one, started where the frame's pose projects it; those found are tracked
-    again under their old ids. A landmark not found is looked for again after 1, 2, 4, then
-    every 8 frames. On 18 simulated campus-dynamic seeds (71-88, 500 frames at 1280x960, RANSAC
-    seeds 0 and 1 averaged), on against off, 90% paired bootstrap intervals: ATE -42% [-57%,
-    -24%] with the gate off and -46% [-60%, -29%] with the whole gate; velocity error std -7%
-    [-15%, +2%] and -14% [-24%, -5%]. The whole gate against the gate off, both with it: ATE
-    +10% [-14%, +41%], velocity error -3% [-12%, +6%] (within chance)."""
+    """Look again for the landmarks of the newest keyframe whose tracks were lost since (e.g.
+    behind a passing person): KLT from that keyframe's image, started where the frame's pose
+    projects the landmark; those found are tracked again under their old ids. A landmark not
+    found is looked for again after 1, 2, 4, then every 8 frames. On 18 simulated
+    campus-dynamic seeds (71-88, 500 frames at 1280x960, RANSAC seeds 0 and 1 averaged), on
+    against off, 90% paired bootstrap intervals: ATE -27% [-40%, -10%] with the gate off and
+    -28% [-44%, -10%] with the whole gate; velocity error std -10% [-15%, -4%] and -15% [-23%,
+    -7%]. The whole gate against the gate off, both with it: ATE +15% [-4%, +36%], velocity
+    error -1% [-11%, +9%] (within chance)."""
     refind_every_frames: int = 2
-    """Look for them at every keyframe and every this many frames between. 1 (every frame) cost
-    about 0.4 ms a frame more at 640x480 and gave, on the runs above, ATE -24% [-45%, +6%] and
-    -46%, velocity error -5% and -14% (gate off, whole gate)."""
-    refind_template_keyframes: int = 3
-    """The newest window keyframes whose images serve as templates (the frame's own keyframe
-    excluded)."""
+    """Look at every keyframe and every this many frames between (1: every frame; with three
+    template keyframes, 1 against 2 changed ATE by +31% and velocity error by +2%, within
+    chance, and cost 0.4 ms a frame more at 640x480)."""
+    refind_template_keyframes: int = 1
+    """How many of the newest keyframes serve as templates (a frame that just became a
+    keyframe uses the ones before it); each landmark is looked for from the newest that
+    observed it. 3 against 1, same runs: ATE about -21% (gate off) and -24% (whole gate), velocity
+    error +3% and +1%; but on the simulated street-vehicle run of `semvo bench` (faster,
+    larger changes of view) the velocity error std rose from 0.026 to 0.033 m/s with 3, and
+    stayed at 0.026 with 1."""
     refind_max_error_px: float = 3.0
     """A landmark found again must lie within this many pixels (as an angle, like
     `ransac_threshold_px`) of its projection."""
