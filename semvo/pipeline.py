@@ -57,7 +57,8 @@ from semvo.pose_math import Sim3, angle_between_deg, extrapolate_pose, pixel_ang
 # Re-posing a frame starts from the landmarks within this many RANSAC thresholds of its old pose
 # (the bundle adjustment moved the map under it by more than one threshold).
 _REPOSE_GATE = 5.0
-# A landmark found again on a pixel that a live track is within this distance of is left to it.
+# A landmark found again within this distance of a live track's pixel is the same corner: a mapped
+# track keeps it, an unmapped one hands it back.
 _REFIND_MIN_SEPARATION_PX = 2.0
 # Frames between two looks for a landmark that keeps not being found, at most.
 _REFIND_MAX_WAIT = 8
