@@ -37,6 +37,7 @@ from semvo.geometry import (
     estimate_essential,
     invert_transform,
     refine_absolute_pose,
+    transform_points,
     triangulate,
 )
 from semvo.geometry.robust import huber_knee_deg
@@ -568,9 +569,8 @@ class Odometry:
             return
         ids = np.concatenate(candidate_ids)
         points = np.array([segment.points_seg[int(i)] for i in ids])
-        predicted_bearings = points - T_seg_cam[:3, 3]
+        predicted_bearings = transform_points(invert_transform(T_seg_cam), points)
         predicted_bearings /= np.linalg.norm(predicted_bearings, axis=1, keepdims=True)
-        predicted_bearings = predicted_bearings @ T_seg_cam[:3, :3]
         predicted, use = self.camera.project(predicted_bearings)
         template_pixels = np.concatenate(template_pixels)
         use &= np.all(np.isfinite(template_pixels), axis=1)
@@ -598,29 +598,32 @@ class Odometry:
         references = np.array([self._references.get(int(i), unknown) for i in ids], dtype=np.uint64)
         ref_label, ref_set = references[:, 0].astype(np.uint8), references[:, 1]
         free = self.gate.agrees(ref_set, pixels, labels)
-        if len(tracks) and free.any():
-            # A track born on the landmark's pixel since (a replenishment found the corner
-            # again) hands it back if it has no landmark of its own; a mapped one keeps it.
-            rows = np.flatnonzero(free)
-            squared = np.sum((pixels[rows, None, :] - tracks.pixels[None, :, :]) ** 2, axis=2)
-            nearest = np.argmin(squared, axis=1)
-            distance = np.sqrt(squared[np.arange(len(rows)), nearest])
-            close = distance <= _REFIND_MIN_SEPARATION_PX
-            mapped = np.array([int(i) in segment.points_seg for i in tracks.ids[nearest]], dtype=bool)
-            free[rows[close & mapped]] = False
-            handing = close & ~mapped
-            # one landmark per such track: the first found
-            _, first = np.unique(nearest[handing], return_index=True)
-            dropped = np.flatnonzero(handing)
-            dropped = np.setdiff1d(dropped, dropped[first])
-            free[rows[dropped]] = False
-            replaced = np.zeros(len(tracks), dtype=bool)
-            replaced[nearest[handing]] = True
-            if replaced.any():
-                self.tracker.remove(replaced)
+        self._settle_same_pixel(segment, pixels, free)
         self.tracker.revive(ids[free], pixels[free], ref_label[free], ref_set[free])
         if keyframe is not None:
             self._references = {i: r for i, r in self._references.items() if i in segment.points_seg}
+
+    def _settle_same_pixel(self, segment: Segment, pixels: np.ndarray, free: np.ndarray) -> None:
+        """Landmarks found again at `pixels` [N, 2] (those where `free` bool [N] holds) that a
+        live track already sits on (within `_REFIND_MIN_SEPARATION_PX`) are the same corner: a
+        mapped track keeps it (`free` cleared); an unmapped one, born there since (a
+        replenishment found the corner again), hands it to the first landmark found on it and
+        is removed."""
+        tracks = self.tracker.tracks
+        if len(tracks) == 0 or not free.any():
+            return
+        rows = np.flatnonzero(free)
+        squared = np.sum((pixels[rows, None, :] - tracks.pixels[None, :, :]) ** 2, axis=2)
+        nearest = np.argmin(squared, axis=1)
+        close = np.sqrt(squared[np.arange(len(rows)), nearest]) <= _REFIND_MIN_SEPARATION_PX
+        mapped = np.array([int(i) in segment.points_seg for i in tracks.ids[nearest]], dtype=bool)
+        handing = np.flatnonzero(close & ~mapped)
+        _, first = np.unique(nearest[handing], return_index=True)
+        refused = close.copy()
+        refused[handing[first]] = False
+        free[rows[refused]] = False
+        if len(handing):
+            self.tracker.remove(np.isin(np.arange(len(tracks)), nearest[handing]))
 
     def _repose_between(
         self,
@@ -670,7 +673,7 @@ class Odometry:
             return None
         bearings = bearings[mapped]
         for gate in (_REPOSE_GATE, 1.0):
-            errors_deg = angle_between_deg(bearings, (points - T_seg_cam[:3, 3]) @ T_seg_cam[:3, :3])
+            errors_deg = angle_between_deg(bearings, transform_points(invert_transform(T_seg_cam), points))
             inliers = errors_deg < gate * self.ransac.threshold_deg
             if inliers.sum() < min_inliers:
                 return None
