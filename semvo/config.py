@@ -60,6 +60,15 @@ class InitConfig:
     Runs whose oldest reference succeeds are unchanged (33 of 36 runs of 18 seeds, and every
     `semvo bench` figure); 1 disables it."""
 
+    adjust_with_waiting_frames: bool = True
+    """Bundle-adjust the new map together with the frames seen while initialising (posed
+    from it), the first keyframe fixed and the first baseline's length held, instead of
+    leaving the two-view map (both keyframes fixed) and those frames' first poses as they
+    are. On 18 simulated campus-dynamic seeds (71-88, RANSAC seeds 0 and 1 averaged), on
+    against off: velocity error std -6% [-14%, +3%] with the whole gate (a run whose
+    initialisation waited 7 frames: 0.034 -> 0.011 m/s), -1% [-6%, +4%] with it off; ATE
+    -3% / +4%, within the run-to-run spread."""
+
     def __post_init__(self):
         if self.max_references < 1:
             raise ValueError(f"max_references must be >= 1, got {self.max_references}")

@@ -63,6 +63,9 @@ _REPOSE_GATE = 5.0
 _REFIND_MIN_SEPARATION_PX = 2.0
 # Frames between two looks for a landmark that keeps not being found, at most.
 _REFIND_MAX_WAIT = 8
+# Pose variables of the frames seen while initialising, in the initial bundle adjustment:
+# this plus the frame index (keyframe ids count from 0, so they never reach it).
+_INIT_FRAME_POSE_ID = 1 << 40
 
 
 class State(Enum):
@@ -331,7 +334,10 @@ class Odometry:
             )
             self._attach(segment, pending.frame_index, pending.t, keyframe.kf_id, np.eye(4))
         self._optimise_window(segment)
-        self._resection_pending(segment, [p for p in self._pending[:-1] if p is not reference])
+        resectioned = self._resection_pending(segment, [p for p in self._pending[:-1] if p is not reference])
+        if self.config.init.adjust_with_waiting_frames and resectioned:
+            self._adjust_initial_map(segment, resectioned)
+        self._remember(segment, segment.keyframes[1].t, segment.keyframes[1].T_seg_cam)
         self._pending = []
         self._since_keyframe, self._intervals = [], []
         self.state = State.TRACKING
@@ -378,10 +384,12 @@ class Odometry:
                 scale = self.segments[-1].sim3_world_seg.scale
         return Sim3(scale, T_world_ref[:3, :3], T_world_ref[:3, 3])
 
-    def _resection_pending(self, segment: Segment, pending_frames: list[_Pending]) -> None:
+    def _resection_pending(self, segment: Segment, pending_frames: list[_Pending]) -> list[_Tracked]:
         """Poses of the frames seen while initialising (other than the two initial keyframes),
-        from the new map."""
-        first, last = segment.keyframes[0], segment.keyframes[-1]
+        from the new map, attached to the first keyframe; returns those posed, with their
+        entries in `segment.frames`."""
+        first = segment.keyframes[0]
+        posed = []
         for pending in pending_frames:
             T_seg_cam = self._absolute_pose(
                 segment, pending.frame_index, pending.ids, pending.bearings, first.T_seg_cam
@@ -389,8 +397,58 @@ class Odometry:
             if T_seg_cam is not None:
                 T_kf_cam = invert_transform(first.T_seg_cam) @ T_seg_cam
                 self._attach(segment, pending.frame_index, pending.t, first.kf_id, T_kf_cam)
+                posed.append(pending)
         segment.frames.sort(key=lambda item: item[0])
-        self._remember(segment, last.t, last.T_seg_cam)
+        position_of = {item[0]: position for position, item in enumerate(segment.frames)}
+        return [_Tracked(p.frame_index, p.t, p.ids, p.bearings, position_of[p.frame_index]) for p in posed]
+
+    def _adjust_initial_map(self, segment: Segment, resectioned: list[_Tracked]) -> None:
+        """Bundle adjustment of the new map over the two initial keyframes and the frames
+        `resectioned` while initialising: the first keyframe fixed, the distance to the second
+        held by a range factor (the scale), everything else free; the frames keep the poses it
+        gives them.
+
+        The two-view map alone holds both keyframes fixed (the gauge) and has only their two
+        rays per landmark; the frames between them see the same landmarks from other places.
+        Without this, on simulated campus runs the first 20 frames had about 2.5 times the
+        velocity error of the rest.
+        """
+        first, second = segment.keyframes[0], segment.keyframes[1]
+        poses = {first.kf_id: first.T_seg_cam, second.kf_id: second.T_seg_cam}
+        observations = [
+            (kf.kf_id, track_id, bearing)
+            for kf in (first, second)
+            for track_id, bearing in kf.observations.items()
+            if track_id in segment.points_seg
+        ]
+        for item in resectioned:
+            pose_id = _INIT_FRAME_POSE_ID + item.frame_index
+            poses[pose_id] = first.T_seg_cam @ segment.frames[item.position][3]
+            observations += [
+                (pose_id, int(track_id), bearing)
+                for track_id, bearing in zip(item.ids, item.bearings, strict=True)
+                if int(track_id) in segment.points_seg
+            ]
+        problem = WindowProblem(
+            poses_T_world_cam=poses,
+            fixed_keyframes={first.kf_id},
+            points_world={i: segment.points_seg[i] for i in {obs[1] for obs in observations}},
+            observations=observations,
+            scale_pair=(first.kf_id, second.kf_id),
+        )
+        result = optimize_window(problem, self.config.window)
+        if not result.ok:
+            return
+        second.T_seg_cam = result.poses_T_world_cam[second.kf_id]
+        segment.points_seg.update(result.points_world)
+        for item in resectioned:
+            T_seg_cam = result.poses_T_world_cam[_INIT_FRAME_POSE_ID + item.frame_index]
+            segment.frames[item.position] = (
+                item.frame_index, item.t, first.kf_id, invert_transform(first.T_seg_cam) @ T_seg_cam
+            )
+        for (pose_id, track_id, _), outlier in zip(observations, result.outlier_observations, strict=True):
+            if outlier and pose_id in (first.kf_id, second.kf_id):
+                (first if pose_id == first.kf_id else second).observations.pop(track_id, None)
 
     def _attach(self, segment: Segment, frame_index: int, t: float, kf_id: int, T_kf_cam: np.ndarray) -> None:
         """Record a tracked frame by its pose relative to keyframe `kf_id`."""

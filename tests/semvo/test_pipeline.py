@@ -203,6 +203,52 @@ def test_frames_between_keyframes_are_posed_again_against_the_optimised_map():
     np.testing.assert_allclose(b.T_kf_previous, np.linalg.inv(T_b) @ T_a, atol=1e-12)
 
 
+def test_initial_map_is_adjusted_with_the_frames_seen_while_initialising():
+    """The two-view map (noisy depths) and the frames resectioned from it (off poses) are
+    bundle-adjusted together: with exact bearings from the frames between the two keyframes,
+    points, the second keyframe and the frames come back to the truth; the first keyframe stays,
+    and the baseline keeps its length (the scale)."""
+    rng = np.random.default_rng(7)
+    odometry = Odometry(make_config(), load_calibration(CALIB_640))
+    points = rng.uniform(-8, 8, (200, 3))
+
+    def truth(i):
+        T = np.eye(4)
+        T[:3, :3] = so3_exp(np.radians([0.0, 0.0, 2.0 * i]))
+        T[:3, 3] = (0.2 * i, 0.03 * i, 0.0)
+        return T
+
+    def bearings_at(T):
+        in_cam = (points - T[:3, 3]) @ T[:3, :3]
+        return in_cam / np.linalg.norm(in_cam, axis=1, keepdims=True)
+
+    ids = np.arange(len(points))
+    T_b_true = truth(5)
+    T_b_off = T_b_true.copy()
+    T_b_off[:3, :3] = so3_exp(np.radians([0.3, -0.2, 0.0])) @ T_b_off[:3, :3]  # on the same sphere
+    a = Keyframe(0, 0, 0.0, truth(0), dict(zip(ids.tolist(), bearings_at(truth(0)), strict=True)))
+    b = Keyframe(1, 5, 0.5, T_b_off, dict(zip(ids.tolist(), bearings_at(T_b_true), strict=True)))
+    mapped = points + rng.normal(0.0, 0.05, points.shape)
+    segment = Segment(0, Sim3.identity(), keyframes=[a, b], points_seg=dict(enumerate(mapped)))
+    segment.frames = [(0, 0.0, 0, np.eye(4))]
+    tracked = []
+    for i in (1, 2, 3, 4):
+        T_off = truth(i)
+        T_off[:3, 3] += rng.normal(0.0, 0.02, 3)  # as resectioned from the noisy map
+        segment.frames.append((i, 0.1 * i, 0, T_off))
+        tracked.append(_Tracked(i, 0.1 * i, ids, bearings_at(truth(i)), len(segment.frames) - 1))
+    segment.frames.append((5, 0.5, 1, np.eye(4)))
+    error_before = np.linalg.norm(mapped - points, axis=1).mean()
+    odometry._adjust_initial_map(segment, tracked)
+    np.testing.assert_array_equal(a.T_seg_cam, truth(0))
+    np.testing.assert_allclose(b.T_seg_cam, T_b_true, atol=1e-4)
+    for (frame_index, _, kf_id, T_kf_cam), item in zip(segment.frames[1:5], tracked, strict=True):
+        assert (frame_index, kf_id) == (item.frame_index, 0)
+        np.testing.assert_allclose(T_kf_cam, truth(frame_index), atol=1e-4, err_msg=f"frame {frame_index}")
+    adjusted = np.array([segment.points_seg[i] for i in ids.tolist()])
+    assert np.linalg.norm(adjusted - points, axis=1).mean() < 0.01 * error_before
+
+
 def test_seen_twice_keeps_the_tracks_two_keyframes_observe():
     bearing = np.array([0.0, 0.0, 1.0])
     keyframes = [Keyframe(k, k, 0.1 * k, np.eye(4), {i: bearing for i in seen})
