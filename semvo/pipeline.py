@@ -1,7 +1,8 @@
 """The streaming odometry: `vo = Odometry(config, camera); for f in frames: vo.step(f); vo.result()`.
 
 PALVO-style: KLT tracks on the raw image -> bearings -> semantic gate -> two-view initialisation
-(essential matrix on the sphere) -> frame-to-map absolute pose (P3P RANSAC with a motion prior,
+(essential matrix on the sphere; the new map is bundle-adjusted with the frames seen while
+waiting for it) -> frame-to-map absolute pose (P3P RANSAC with a motion prior,
 then refinement) -> keyframes with triangulated landmarks -> gtsam sliding-window bundle
 adjustment on bearings, anchored by fixed older keyframes that see the window's landmarks -> a
 pose graph over all keyframes; frames between two keyframes are posed again against the map
@@ -85,9 +86,10 @@ class _Pending:
 
 @dataclass
 class _Tracked:
-    """A frame tracked since the last keyframe: its usable observations, kept to pose it again
-    once the next keyframe's bundle adjustment has refined the map; `position` is its entry in
-    `Segment.frames`."""
+    """A posed frame's usable observations and `position`, its entry in `Segment.frames`: kept
+    for a frame tracked since the last keyframe, to pose it again once the next keyframe's
+    bundle adjustment has refined the map, and for a frame resectioned while initialising, to
+    adjust it with the initial map."""
 
     frame_index: int
     t: float
