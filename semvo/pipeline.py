@@ -412,8 +412,8 @@ class Odometry:
 
         The two-view map alone holds both keyframes fixed (the gauge) and has only their two
         rays per landmark; the frames between them see the same landmarks from other places.
-        Without this, on simulated campus runs the first 20 frames had about 2.5 times the
-        velocity error of the rest.
+        Without this, single steps among those frames could decide a run's velocity error
+        (a simulated campus run: 0.7 m/s at frame 1, against about 0.02 m/s later).
         """
         first, second = segment.keyframes[0], segment.keyframes[1]
         poses = {first.kf_id: first.T_seg_cam, second.kf_id: second.T_seg_cam}
