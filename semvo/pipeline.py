@@ -416,28 +416,17 @@ class Odometry:
         (a simulated campus run: 0.7 m/s at frame 1, against about 0.02 m/s later).
         """
         first, second = segment.keyframes[0], segment.keyframes[1]
-        poses = {first.kf_id: first.T_seg_cam, second.kf_id: second.T_seg_cam}
-        observations = [
-            (kf.kf_id, track_id, bearing)
-            for kf in (first, second)
-            for track_id, bearing in kf.observations.items()
-            if track_id in segment.points_seg
-        ]
+        # The two keyframes' window, with the frames added, and the gauge changed.
+        problem = window_problem(segment, self.config.keyframes)[0]
+        problem.fixed_keyframes = {first.kf_id}
+        problem.scale_pair = (first.kf_id, second.kf_id)
         for item in resectioned:
             pose_id = _INIT_FRAME_POSE_ID + item.frame_index
-            poses[pose_id] = first.T_seg_cam @ segment.frames[item.position][3]
-            observations += [
-                (pose_id, int(track_id), bearing)
-                for track_id, bearing in zip(item.ids, item.bearings, strict=True)
-                if int(track_id) in segment.points_seg
-            ]
-        problem = WindowProblem(
-            poses_T_world_cam=poses,
-            fixed_keyframes={first.kf_id},
-            points_world={i: segment.points_seg[i] for i in {obs[1] for obs in observations}},
-            observations=observations,
-            scale_pair=(first.kf_id, second.kf_id),
-        )
+            problem.poses_T_world_cam[pose_id] = first.T_seg_cam @ segment.frames[item.position][3]
+            for track_id, bearing in zip(item.ids.tolist(), item.bearings, strict=True):
+                if track_id in segment.points_seg:
+                    problem.observations.append((pose_id, track_id, bearing))
+                    problem.points_world.setdefault(track_id, segment.points_seg[track_id])
         result = optimize_window(problem, self.config.window)
         if not result.ok:
             return
@@ -448,9 +437,11 @@ class Odometry:
             segment.frames[item.position] = (
                 item.frame_index, item.t, first.kf_id, invert_transform(first.T_seg_cam) @ T_seg_cam
             )
-        for (pose_id, track_id, _), outlier in zip(observations, result.outlier_observations, strict=True):
-            if outlier and pose_id in (first.kf_id, second.kf_id):
-                (first if pose_id == first.kf_id else second).observations.pop(track_id, None)
+        keyframes = {first.kf_id: first, second.kf_id: second}
+        outliers = result.outlier_observations
+        for (pose_id, track_id, _), outlier in zip(problem.observations, outliers, strict=True):
+            if outlier and pose_id in keyframes:
+                keyframes[pose_id].observations.pop(track_id, None)
 
     def _attach(self, segment: Segment, frame_index: int, t: float, kf_id: int, T_kf_cam: np.ndarray) -> None:
         """Record a tracked frame by its pose relative to keyframe `kf_id`."""
