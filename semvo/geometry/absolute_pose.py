@@ -174,12 +174,18 @@ def _tangent_residuals(
     """
     R, t = state
     points_cam = points_world @ R.T + t
-    distance = np.linalg.norm(points_cam, axis=1)
-    unit = points_cam / distance[:, None]
+    inverse_distance = 1.0 / np.sqrt(np.einsum("nj,nj->n", points_cam, points_cam))
+    unit = points_cam * inverse_distance[:, None]
     residuals = np.einsum("nkj,nj->nk", basis, unit)
     # d unit = (I - u u^T) / |X| d X_cam, d X_cam = w x X_cam + v
-    projected = (basis - residuals[..., None] * unit[:, None]) / distance[:, None, None]  # [N, 2, 3]
-    jacobian = np.concatenate([cross(points_cam[:, None], projected), projected], axis=2)
+    jacobian = np.empty((len(points_cam), 2, 6))
+    projected = jacobian[..., 3:]  # [N, 2, 3], written in place
+    np.multiply(basis - residuals[..., None] * unit[:, None], inverse_distance[:, None, None], out=projected)
+    x, y, z = (points_cam[:, None, i] for i in range(3))  # [N, 1] each
+    px, py, pz = projected[..., 0], projected[..., 1], projected[..., 2]
+    jacobian[..., 0] = y * pz - z * py  # X_cam x projected row
+    jacobian[..., 1] = z * px - x * pz
+    jacobian[..., 2] = x * py - y * px
     return residuals, jacobian
 
 

@@ -6,6 +6,7 @@ angular error into :func:`ransac`, and their residual / Jacobian into :func:`rob
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -121,12 +122,21 @@ def huber_knee_deg(errors_sq: np.ndarray, threshold_deg: float) -> float:
 
 def huber_weights(norms: np.ndarray, delta: float) -> np.ndarray:
     """IRLS weights of the Huber loss for residual norms ``[N]``: 1 inside ``delta``, ``delta/|r|`` beyond."""
-    return np.where(norms <= delta, 1.0, delta / np.maximum(norms, 1e-300))
+    if delta <= 0.0:
+        return np.where(norms <= delta, 1.0, delta / np.maximum(norms, 1e-300))
+    return delta / np.maximum(norms, delta)
 
 
 def huber_cost(norms: np.ndarray, delta: float) -> float:
     """Total Huber loss ``sum rho(|r_i|)`` with ``rho(s) = s^2/2`` inside ``delta``, linear beyond."""
-    return float(np.sum(np.where(norms <= delta, 0.5 * norms**2, delta * (norms - 0.5 * delta))))
+    # min(s, delta) * (s - min(s, delta) / 2) is both branches of rho in two array operations
+    clipped = np.minimum(norms, delta)
+    return float(np.dot(clipped, norms - 0.5 * clipped))
+
+
+def _row_norms(residuals: np.ndarray) -> np.ndarray:
+    """Euclidean norm of each row of ``[N, k]``."""
+    return np.sqrt(np.einsum("nk,nk->n", residuals, residuals))
 
 
 def robust_least_squares(
@@ -148,21 +158,24 @@ def robust_least_squares(
     lowest robust cost found.
     """
     residuals, jacobian = residuals_and_jacobian(state)
-    norms = np.linalg.norm(residuals, axis=1)
+    norms = _row_norms(residuals)
     cost = huber_cost(norms, huber_delta)
     damping = 1e-4
+    num_params = jacobian.shape[2]
     for _ in range(max_iterations):
-        root_weights = np.sqrt(huber_weights(norms, huber_delta))[:, None, None]
-        weighted = (jacobian * root_weights).reshape(-1, jacobian.shape[2])
-        hessian = weighted.T @ weighted
-        gradient = weighted.T @ (residuals[..., None] * root_weights).reshape(-1)
+        flat_jacobian = jacobian.reshape(-1, num_params)
+        # weights per correspondence, repeated over its k residual rows
+        weights = np.repeat(huber_weights(norms, huber_delta), residuals.shape[1])
+        weighted_t = flat_jacobian.T * weights
+        hessian = weighted_t @ flat_jacobian
+        gradient = weighted_t @ residuals.reshape(-1)
         damped = hessian + damping * np.diag(np.diag(hessian) + 1e-12)
         step = -np.linalg.solve(damped, gradient)
-        if np.linalg.norm(step) < step_tolerance:
+        if math.sqrt(float(step @ step)) < step_tolerance:
             break
         candidate = retract(state, step)
         new_residuals, new_jacobian = residuals_and_jacobian(candidate)
-        new_norms = np.linalg.norm(new_residuals, axis=1)
+        new_norms = _row_norms(new_residuals)
         new_cost = huber_cost(new_norms, huber_delta)
         if new_cost <= cost:
             state, residuals, jacobian, norms = candidate, new_residuals, new_jacobian, new_norms

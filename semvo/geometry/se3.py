@@ -8,6 +8,8 @@ Every function broadcasts over leading batch dimensions ``[...]``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 _TAYLOR_ANGLE = 1e-4  # below this angle (rad) the Rodrigues coefficients use their Taylor series
@@ -25,6 +27,8 @@ def skew(v: np.ndarray) -> np.ndarray:
 def so3_exp(rotvec: np.ndarray) -> np.ndarray:
     """Rotation matrix of a rotation vector (Rodrigues): ``[..., 3] -> [..., 3, 3]``."""
     rotvec = np.asarray(rotvec, dtype=float)
+    if rotvec.shape == (3,):
+        return _so3_exp_one(rotvec)
     theta = np.linalg.norm(rotvec, axis=-1)[..., None, None]
     small = theta < _TAYLOR_ANGLE
     safe = np.where(small, 1.0, theta)
@@ -32,6 +36,25 @@ def so3_exp(rotvec: np.ndarray) -> np.ndarray:
     cos_over = np.where(small, 0.5 - theta**2 / 24.0, 2.0 * np.sin(0.5 * safe) ** 2 / safe**2)
     K = skew(rotvec)
     return np.eye(3) + sin_over * K + cos_over * (K @ K)
+
+
+def _so3_exp_one(rotvec: np.ndarray) -> np.ndarray:
+    """:func:`so3_exp` of one ``[3]`` vector in scalar arithmetic: the solvers' steps call it in
+    their inner loops, where the batched version's array overhead was most of its time."""
+    x, y, z = float(rotvec[0]), float(rotvec[1]), float(rotvec[2])
+    theta_sq = x * x + y * y + z * z
+    if theta_sq < _TAYLOR_ANGLE**2:
+        a, b = 1.0 - theta_sq / 6.0, 0.5 - theta_sq / 24.0
+    else:
+        theta = math.sqrt(theta_sq)
+        a, b = math.sin(theta) / theta, 2.0 * math.sin(0.5 * theta) ** 2 / theta_sq
+    # I + a K + b K^2, with K^2 = v v^T - |v|^2 I
+    xy, xz, yz = b * x * y, b * x * z, b * y * z
+    return np.array([
+        [1.0 - b * (y * y + z * z), xy - a * z, xz + a * y],
+        [xy + a * z, 1.0 - b * (x * x + z * z), yz - a * x],
+        [xz - a * y, yz + a * x, 1.0 - b * (x * x + y * y)],
+    ])
 
 
 def so3_log(R: np.ndarray) -> np.ndarray:

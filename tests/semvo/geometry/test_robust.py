@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from semvo.geometry import RansacOptions, required_iterations
-from semvo.geometry.robust import huber_weights, robust_least_squares
+from semvo.geometry.robust import huber_cost, huber_weights, robust_least_squares
 
 
 def test_required_iterations():
@@ -32,3 +32,9 @@ def test_huber_least_squares_ignores_gross_outliers():
     estimate = robust_least_squares(residuals_and_jacobian, lambda x, step: x + step[0], 0.0, 0.05, 30)
     assert abs(estimate - 3.0) < 0.05
     np.testing.assert_allclose(huber_weights(np.array([0.01, 0.1]), 0.05), [1.0, 0.5])
+
+
+def test_huber_cost_is_quadratic_then_linear():
+    norms = np.array([0.0, 0.02, 0.05, 0.2])
+    expected = 0.5 * 0.02**2 + 0.5 * 0.05**2 + 0.05 * (0.2 - 0.025)
+    assert huber_cost(norms, 0.05) == pytest.approx(expected, rel=1e-12)

@@ -37,6 +37,16 @@ def test_exp_log_round_trip(angle):
     np.testing.assert_allclose(so3_exp(logs), R, atol=1e-9)  # at pi, +axis and -axis are the same rotation
 
 
+@pytest.mark.parametrize("angle", [0.0, 1e-9, 5e-5, 2e-4, 0.3, 2.0, np.pi])
+def test_exp_of_one_vector_matches_the_batched_exp(angle):
+    """so3_exp of a [3] vector takes a scalar path; it must agree with the batched one."""
+    rng = np.random.default_rng(2)
+    axes = rng.normal(size=(10, 3))
+    rotvecs = axes / np.linalg.norm(axes, axis=1, keepdims=True) * angle
+    for rotvec, batched in zip(rotvecs, so3_exp(rotvecs), strict=True):
+        np.testing.assert_allclose(so3_exp(rotvec), batched, atol=1e-15, rtol=0)
+
+
 def test_exp_matches_scipy():
     from scipy.spatial.transform import Rotation
 
