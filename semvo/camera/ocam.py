@@ -17,6 +17,11 @@ from semvo.errors import CalibrationError
 # An inverse polynomial is only a starting guess (Newton refines it); refit it when worse.
 INV_POLY_MAX_ERROR_PX = 0.5
 NEWTON_STEPS = 4
+# Projection inside the model starts from a table of the exact inverse (linear interpolation,
+# ~1e-6 px off), which one Newton step brings to rounding error: the polynomial's start needs
+# NEWTON_STEPS, each several array operations, and projection runs many times a frame.
+INVERSE_TABLE_SIZE = 4096
+TABLE_NEWTON_STEPS = 1
 # The model ends where d(angle)/d(radius) falls below this fraction of its value on the axis.
 MIN_SLOPE_FRACTION = 0.1
 
@@ -45,6 +50,7 @@ class OCamCamera(Camera):
         super().__init__(width, height, mount)
         self.source = source
         self.poly = np.asarray(poly, dtype=np.float64).ravel()
+        self._dpoly = np.polynomial.polynomial.polyder(self.poly)
         self.center = np.asarray(center, dtype=np.float64).ravel()
         self.affine = np.asarray(affine, dtype=np.float64).ravel()
         if len(self.poly) < 2 or len(self.center) != 2 or len(self.affine) != 3:
@@ -63,6 +69,9 @@ class OCamCamera(Camera):
                                if annulus_center is not None else tuple(self.center))
         self.rho_max = self._monotonic_rho_limit()
         self.inv_poly, self.inv_poly_origin = self._choose_inverse(inv_poly)
+        # theta rises monotonically with rho up to rho_max: the table inverts it there
+        self._rho_table = np.linspace(0.0, self.rho_max, INVERSE_TABLE_SIZE)
+        self._theta_table = self._elevation(self._rho_table)
         if static_mask is not None:
             self.set_static_mask(static_mask)
 
@@ -81,7 +90,7 @@ class OCamCamera(Camera):
         return np.polynomial.polynomial.polyval(rho, self.poly)
 
     def _df(self, rho: np.ndarray) -> np.ndarray:
-        return np.polynomial.polynomial.polyval(rho, np.polynomial.polynomial.polyder(self.poly))
+        return np.polynomial.polynomial.polyval(rho, self._dpoly)
 
     def _elevation(self, rho: np.ndarray) -> np.ndarray:
         """OCamCalib's theta = atan2(f(rho), rho): -90 deg on the axis, rising with rho."""
@@ -151,12 +160,15 @@ class OCamCamera(Camera):
         x_ocam, y_ocam, z_ocam = points_cam[:, 1], points_cam[:, 0], -points_cam[:, 2]
         norm = np.hypot(x_ocam, y_ocam)
         theta = np.arctan2(z_ocam, norm)
-        rho = np.polynomial.polynomial.polyval(theta, self.inv_poly)
-        for _ in range(NEWTON_STEPS):
-            f, df = self._f(rho), self._df(rho)
-            residual = np.arctan2(f, rho) - theta
-            slope = (df * rho - f) / (rho * rho + f * f)
-            rho = rho - residual / np.where(np.abs(slope) > 1e-12, slope, 1e-12)
+        in_table = (theta >= self._theta_table[0]) & (theta <= self._theta_table[-1])
+        if in_table.all():
+            rho = self._newton(theta, np.interp(theta, self._theta_table, self._rho_table),
+                               TABLE_NEWTON_STEPS)
+        else:  # rays beyond the model's valid radius (or NaN): from the inverse polynomial
+            rho = self._newton(theta, np.polynomial.polynomial.polyval(theta, self.inv_poly), NEWTON_STEPS)
+            rho[in_table] = self._newton(
+                theta[in_table], np.interp(theta[in_table], self._theta_table, self._rho_table),
+                TABLE_NEWTON_STEPS)
         in_model = (rho >= 0) & (rho <= self.rho_max) & (np.linalg.norm(points_cam, axis=1) > 0)
         with np.errstate(invalid="ignore", divide="ignore"):
             scale = np.where(norm > 0, rho / norm, 0.0)
@@ -165,6 +177,15 @@ class OCamCamera(Camera):
         rows = xp * c + yp * d + self.center[1]
         cols = xp * e + yp + self.center[0]
         return np.stack([cols, rows], axis=1), in_model
+
+    def _newton(self, theta: np.ndarray, rho: np.ndarray, steps: int) -> np.ndarray:
+        """rho [N] with elevation(rho) = theta [N] (rad), by `steps` Newton steps from `rho`."""
+        for _ in range(steps):
+            f, df = self._f(rho), self._df(rho)
+            residual = np.arctan2(f, rho) - theta
+            slope = (df * rho - f) / (rho * rho + f * f)
+            rho = rho - residual / np.where(np.abs(slope) > 1e-12, slope, 1e-12)
+        return rho
 
     def _model_mask(self) -> np.ndarray:
         pixels = self.pixel_grid()

@@ -99,6 +99,28 @@ def test_rays_outside_the_field_of_view_are_invalid():
     assert list(valid) == [False, False, True]
 
 
+def test_projection_solves_the_model_exactly_inside_and_outside_its_radius():
+    """Projection starts from an interpolated table inside the valid radius and from the inverse
+    polynomial beyond it: both must land on the model's exact inverse (bisection here)."""
+    camera = toy_pal()
+    rng = np.random.default_rng(3)
+    rays = camera.unproject(valid_pixels(camera, step=7))
+    beyond = np.array([[0.02, 0.0, -1.0], [0.0, -0.03, -1.0], [0.1, 0.0, 1.0]])  # past rho_max; inside r_min
+    pixels, valid = camera.project(np.concatenate([beyond, rays * rng.uniform(0.5, 20, (len(rays), 1))]))
+    assert not valid[:3].any() and valid[3:].all()
+    x_ocam, y_ocam, z_ocam = rays[:, 1], rays[:, 0], -rays[:, 2]
+    theta = np.arctan2(z_ocam, np.hypot(x_ocam, y_ocam))
+    low, high = np.zeros(len(rays)), np.full(len(rays), camera.rho_max)
+    for _ in range(60):
+        middle = 0.5 * (low + high)
+        rises = np.arctan2(np.polynomial.polynomial.polyval(middle, camera.poly), middle) < theta
+        low, high = np.where(rises, middle, low), np.where(rises, high, middle)
+    rho = 0.5 * (low + high)
+    scale = rho / np.hypot(x_ocam, y_ocam)
+    expected = np.stack([y_ocam * scale + camera.center[0], x_ocam * scale + camera.center[1]], axis=1)
+    assert np.abs(pixels[3:] - expected).max() < 1e-9
+
+
 def test_affine_is_undone_as_ocamcalib_does():
     # OCamCalib: row = c*xp + d*yp + xc ; col = e*xp + yp + yc (xp along rows).
     c, d, e = 1.01, 0.02, -0.03
