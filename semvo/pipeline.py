@@ -24,14 +24,13 @@ import time
 from dataclasses import dataclass
 from enum import Enum
 
-import cv2
 import numpy as np
 
 from semvo.backend import WindowProblem, optimize_window
 from semvo.camera import Camera
 from semvo.classes import UNKNOWN_LABEL, ClassTable
 from semvo.config import KeyframeConfig, OdometryConfig
-from semvo.frontend import DetectorConfig, FeatureTracker, GateResult, SemanticGate
+from semvo.frontend import DetectorConfig, FeatureTracker, GateResult, PreparedImage, SemanticGate
 from semvo.geometry import (
     RansacOptions,
     estimate_absolute_pose,
@@ -153,6 +152,12 @@ class Odometry:
         self._references: dict[int, tuple[int, int]] = {}
 
     # --- the stream ---------------------------------------------------------------------------
+    def prepare(self, frame: Frame) -> PreparedImage:
+        """The work on `frame.image` that needs no odometry state (grey, filled surround, polar
+        image): `step` uses `frame.prepared` when it holds this. Thread-safe, so the decoding
+        thread can do it ahead (`prefetch_frames(..., prepare=odometry.prepare)`)."""
+        return self.tracker.prepare(frame.image)
+
     def step(self, frame: Frame) -> list[FrameStats]:
         """Process one frame; returns the stats rows that are settled, in frame order.
 
@@ -179,9 +184,9 @@ class Odometry:
 
     def _process(self, frame: Frame) -> FrameStats:
         started = time.perf_counter()
-        grey = frame.image if frame.image.ndim == 2 else cv2.cvtColor(frame.image, cv2.COLOR_RGB2GRAY)
+        prepared = frame.prepared if isinstance(frame.prepared, PreparedImage) else self.prepare(frame)
         self._avoid = self.gate.detection_mask(frame.semantics)  # where new corners would be dropped
-        tracks = self.tracker.track(grey, self._predict_pixels(frame.t), avoid=self._avoid)
+        tracks = self.tracker.track(prepared, self._predict_pixels(frame.t), avoid=self._avoid)
         ids = tracks.ids
         bearings = self.camera.unproject(tracks.pixels.astype(np.float64))
         gate = self.gate.update(tracks, frame.semantics)
@@ -202,7 +207,7 @@ class Odometry:
             pose, inliers = self._track(frame, ids, bearings)
             lost = pose is None
             if not lost:
-                keyframe = self._maybe_keyframe(frame, ids, bearings, pose, grey)
+                keyframe = self._maybe_keyframe(frame, ids, bearings, pose)
                 tracking = self.config.tracking
                 if (
                     not keyframe
@@ -214,7 +219,7 @@ class Odometry:
             frame, tracks, usable_by_semantics, pose if not lost else None, keyframe
         )
         if self.state is State.TRACKING and self.tracker.needs_replenish():
-            self.tracker.replenish(grey, avoid=self._avoid)
+            self.tracker.replenish(avoid=self._avoid)  # this frame's image, as tracked
         self.frames_processed += 1
         self._previous_t = frame.t
         return FrameStats(
@@ -517,7 +522,7 @@ class Odometry:
             self._last_good.pop(0)
 
     # --- keyframes ----------------------------------------------------------------------------
-    def _maybe_keyframe(self, frame: Frame, ids, bearings, T_seg_cam, grey) -> bool:
+    def _maybe_keyframe(self, frame: Frame, ids, bearings, T_seg_cam) -> bool:
         config = self.config.keyframes
         segment = self.segments[-1]
         last = segment.keyframes[-1]
@@ -551,7 +556,7 @@ class Odometry:
         refind = self.config.tracking.refind_lost_landmarks
         if refind:
             self._refind_lost(segment, keyframe.T_seg_cam, frame.semantics, keyframe)
-        self._replenish_at(keyframe, grey)
+        self._replenish_at(keyframe)
         if refind:
             # Its observations are complete now (replenished and found corners included).
             ids = np.fromiter(keyframe.observations, np.int64, len(keyframe.observations))
@@ -732,9 +737,9 @@ class Odometry:
             T_seg_cam = refine_absolute_pose(bearings[inliers], points[inliers], T_seg_cam, knee_deg)
         return T_seg_cam
 
-    def _replenish_at(self, keyframe: Keyframe, grey: np.ndarray) -> None:
+    def _replenish_at(self, keyframe: Keyframe) -> None:
         """New corners at a keyframe, observed by it at once so they can be mapped at the next frames."""
-        tracks = self.tracker.replenish(grey, avoid=self._avoid)
+        tracks = self.tracker.replenish(avoid=self._avoid)  # the keyframe's image, as tracked
         newborn = tracks.age == 0
         if newborn.any():
             bearings = self.camera.unproject(tracks.pixels[newborn].astype(np.float64))

@@ -140,7 +140,7 @@ def run_sequence(
     status, error = "ok", None
     started = time.perf_counter()
     try:
-        frames = prefetch_frames(sequence, labels=labels, stop=stop)
+        frames = prefetch_frames(sequence, labels=labels, stop=stop, prepare=odometry.prepare)
         for frame in tqdm(
             frames, total=stop, desc=f"semvo run {sequence.name}", unit="frame", disable=quiet, leave=False
         ):

@@ -8,11 +8,11 @@ from semvo.frontend.semantic_gate import (
     SemanticGateConfig,
     sample_label_sets,
 )
-from semvo.frontend.tracker import FeatureTracker, TrackerConfig
+from semvo.frontend.tracker import FeatureTracker, PreparedImage, TrackerConfig
 from semvo.frontend.tracks import Tracks
 
 __all__ = [
     "DetectorConfig", "FeatureDetector", "FeatureTracker", "GateResult", "PolicyMode",
-    "SemanticGate", "SemanticGateConfig", "TrackerConfig", "Tracks", "erode_mask",
+    "PreparedImage", "SemanticGate", "SemanticGateConfig", "TrackerConfig", "Tracks", "erode_mask",
     "sample_label_sets",
 ]

@@ -138,6 +138,20 @@ class ImageRotation:
         return -shift_rows * 360.0 / self.ANGLE_BINS, float(response)
 
 
+@dataclass(frozen=True)
+class PreparedImage:
+    """A frame as `FeatureTracker.track` works on it: made by `FeatureTracker.prepare`, which
+    reads only the camera and the configuration, so a decoding thread can make it ahead of the
+    odometry (its OpenCV calls release the GIL)."""
+
+    grey: np.ndarray
+    """uint8 [H, W]: the image in grey, the surround outside the valid mask filled."""
+    ncc_image: np.ndarray
+    """`grey` as the appearance check sees it (smoothed when `ncc_blur_sigma_px` > 0)."""
+    polar: np.ndarray | None
+    """The polar image of the annulus for the rotation measurement (cameras with a centre)."""
+
+
 # Side of the tiles `FeatureTracker.find` runs KLT on, pixels: the KLT window at one pyramid
 # level stays inside (2 x 11 px).
 _FIND_TILE_PX = 40
@@ -192,12 +206,19 @@ class FeatureTracker:
         """The tracks of the latest frame."""
         return self._tracks
 
-    def track(self, image: np.ndarray, predicted_pixels: np.ndarray | None = None,
+    def prepare(self, image: np.ndarray) -> PreparedImage:
+        """The work of `track` that depends on the image alone (grey, filled surround, polar
+        image); safe to call from another thread while this tracker tracks."""
+        grey = self._grey_image(image)
+        polar = self._rotation.polar(grey) if self._rotation is not None else None
+        return PreparedImage(grey, self._appearance_image(grey), polar)
+
+    def track(self, image: np.ndarray | PreparedImage, predicted_pixels: np.ndarray | None = None,
               avoid: np.ndarray | None = None) -> Tracks:
         """Track the features into a new frame, then replenish if they run low.
 
         Args:
-            image: uint8 [H, W] grey or [H, W, 3] RGB, the raw image.
+            image: uint8 [H, W] grey or [H, W, 3] RGB, the raw image, or `prepare(image)`.
             predicted_pixels: optional float [N, 2], a guess of where each current track (rows of
                 `self.tracks`) lands in `image`, e.g. from a rotation prior; rows with NaN use the
                 current pixel. Used as KLT's initial flow (helps rapid rotation).
@@ -205,11 +226,13 @@ class FeatureTracker:
         Returns:
             the tracks of this frame (survivors first, then newborns, ids increasing).
         """
-        grey = self._grey_image(image)
-        ncc_image = self._appearance_image(grey)
+        prepared = image if isinstance(image, PreparedImage) else self.prepare(image)
+        grey, ncc_image, polar = prepared.grey, prepared.ncc_image, prepared.polar
+        if grey.shape != (self.camera.height, self.camera.width):
+            raise ValueError(f"prepared image is {grey.shape}, the camera is "
+                             f"{self.camera.width}x{self.camera.height}")
         frame = self._tracks.frame + 1
         first = self._grey is None
-        polar = self._rotation.polar(grey) if self._rotation is not None else None
         self.rotation_deg = 0.0
         if first:
             self._tracks = Tracks.empty(frame)

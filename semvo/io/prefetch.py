@@ -11,6 +11,7 @@ import numpy as np
 from semvo.io.sequence import Frame, Sequence
 
 LabelReader = Callable[[int], np.ndarray | None]
+FramePreparer = Callable[[Frame], object]
 _DONE = object()
 
 
@@ -21,11 +22,14 @@ def prefetch_frames(
     start: int = 0,
     stop: int | None = None,
     queue_size: int = 8,
+    prepare: FramePreparer | None = None,
 ) -> Iterator[Frame]:
     """Yield frames start..stop-1 of `sequence` in order, decoded by a background thread.
 
-    `labels(index)` gives each frame's annular label map (uint8 [H, W]) or None. An error in
-    the reader thread is raised here, at the frame where it happened.
+    `labels(index)` gives each frame's annular label map (uint8 [H, W]) or None.
+    `prepare(frame)` (e.g. `Odometry.prepare`) runs in that thread too, on each frame before it
+    is yielded, and stores its result in `frame.prepared`. An error in the reader thread is
+    raised here, at the frame where it happened.
     """
     stop = len(sequence) if stop is None else min(stop, len(sequence))
     buffer: queue.Queue = queue.Queue(maxsize=queue_size)
@@ -46,6 +50,8 @@ def prefetch_frames(
                 frame = sequence.frame(index, semantics=False, depth=depth)
                 if labels is not None:
                     frame.semantics = labels(index)
+                if prepare is not None:
+                    frame.prepared = prepare(frame)
                 if not put(frame):
                     return
         except BaseException as exc:  # handed to the consumer, which re-raises it

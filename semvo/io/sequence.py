@@ -47,6 +47,9 @@ class Frame:
     path: Path
     semantics: np.ndarray | None = None
     depth_m: np.ndarray | None = None
+    prepared: object | None = None
+    """Work on `image` done ahead of the odometry (`Odometry.prepare`, e.g. in the decoding
+    thread); None: the odometry does it itself."""
 
 
 class Sequence:

@@ -12,9 +12,11 @@ from semvo.camera import load_calibration
 from semvo.classes import ClassTable
 from semvo.config import KeyframeConfig, make_config, with_semantics
 from semvo.config_io import ConfigError
+from semvo.frontend import PreparedImage
 from semvo.geometry import so3_exp, so3_log
 from semvo.io import Frame, Sequence
 from semvo.io.images import read_image
+from semvo.io.prefetch import prefetch_frames
 from semvo.odometry_data import Keyframe, Segment, TrackState, frame_poses
 from semvo.pipeline import Odometry, _seen_twice, _Tracked, window_problem
 from semvo.pose_math import Sim3, blend_poses, predict_speed
@@ -73,6 +75,21 @@ def test_odometry_is_deterministic(cylinder_sequence):
     first, _ = run(sequence, make_config())
     second, _ = run(sequence, make_config())
     assert np.array_equal(first.poses_T_world_cam, second.poses_T_world_cam)
+
+
+def test_frames_prepared_in_the_decoding_thread_give_the_same_trajectory(cylinder_sequence):
+    """`semvo run` prepares each image (grey, filled surround, polar image) in the prefetch
+    thread; that must change nothing but where the work is done."""
+    sequence = Sequence(cylinder_sequence)
+    alone, _ = run(sequence, make_config())
+    odometry = Odometry(make_config(), sequence.camera)
+    frames = list(prefetch_frames(sequence, prepare=odometry.prepare))
+    assert all(isinstance(frame.prepared, PreparedImage) for frame in frames)
+    for frame in frames:
+        odometry.step(frame)
+    odometry.flush()
+    prepared = odometry.result()
+    assert np.array_equal(alone.poses_T_world_cam, prepared.poses_T_world_cam)
 
 
 def _straight_run_segment(rng, keyframes: int, step_m: float = 0.3) -> tuple[Segment, np.ndarray]:

@@ -172,6 +172,22 @@ def test_tracking_is_deterministic(pal_camera, scenes):
     np.testing.assert_array_equal(runs[0].pixels, runs[1].pixels)
 
 
+@pytest.mark.parametrize("turn_deg", [1.0, 8.0])  # 8 deg a frame: derotated, the polar image used
+def test_prepared_images_track_like_raw_ones(pal_camera, scenes, turn_deg):
+    """`prepare` (callable from another thread, here another tracker) does the image's share of
+    `track`: tracking its results gives the very same tracks."""
+    texture = scenes.make_texture(seed=6)
+    images = [scenes.masked(scenes.warp(texture, turn_deg * k, (k, 0.5 * k))[0], pal_camera)
+              for k in range(4)]
+    raw, prepared, preparer = (FeatureTracker(pal_camera, DETECTOR, CONFIG) for _ in range(3))
+    for image in images:
+        from_raw = raw.track(np.repeat(image[:, :, None], 3, axis=2))
+        from_prepared = prepared.track(preparer.prepare(image))
+        np.testing.assert_array_equal(from_raw.ids, from_prepared.ids)
+        np.testing.assert_array_equal(from_raw.pixels, from_prepared.pixels)
+    assert len(from_raw) > 50 and abs(raw.rotation_deg) == pytest.approx(turn_deg, abs=0.5)
+
+
 def test_rgb_images_and_wrong_sizes(pal_camera, scenes):
     tracker = FeatureTracker(pal_camera, DETECTOR, CONFIG)
     grey = scenes.masked(scenes.make_texture(), pal_camera)
