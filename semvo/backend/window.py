@@ -295,10 +295,10 @@ def _build_graph(
         if lm_id in problem.fixed_landmarks:
             graph.add(gtsam.PriorFactorPoint3(L(lm_id), point, fixed_point))
     noise = _noise_model(config)
-    for i in np.flatnonzero(used).tolist():
-        graph.add(
-            gtsam.BearingFactor3D(X(int(obs.kf[i])), L(int(obs.lm[i])), gtsam.Unit3(obs.bearings[i]), noise)
-        )
+    add, factor, unit = graph.add, gtsam.BearingFactor3D, gtsam.Unit3
+    pose_keys, point_keys = (_keys(symbol, ids[used]).tolist() for symbol, ids in ((X, obs.kf), (L, obs.lm)))
+    for pose_key, point_key, bearing in zip(pose_keys, point_keys, obs.bearings[used], strict=True):
+        add(factor(pose_key, point_key, unit(bearing), noise))
     pair = problem.scale_pair
     if pair is not None and not set(pair) <= problem.fixed_keyframes and set(pair) <= values_kf:
         a, b = (to_pose3(problem.poses_T_world_cam[k]) for k in pair)
@@ -310,6 +310,14 @@ def _build_graph(
     for kf_id in sorted(values_kf):
         ordering.push_back(X(kf_id))
     return graph, values, ordering
+
+
+def _keys(symbol, ids: np.ndarray) -> np.ndarray:
+    """gtsam keys ``symbol(i)`` (``X`` or ``L``) of int ids [N], computed at once: uint64 [N]."""
+    base = symbol(0)
+    if len(ids) and (ids.min() < 0 or symbol(int(ids.max())) != base + int(ids.max())):
+        raise ValueError("ids must be non-negative and fit in a gtsam symbol's index")
+    return np.uint64(base) + ids.astype(np.uint64)
 
 
 def _angular_errors(obs: _Arrays, poses: dict[int, np.ndarray], points: dict[int, np.ndarray]) -> np.ndarray:
