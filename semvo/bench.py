@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import subprocess
 import time
 from pathlib import Path
@@ -230,6 +231,26 @@ def today() -> str:
     return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
 
 
+def machine_description() -> str:
+    """The CPU model, core count and the versions of the libraries that set the speed, e.g.
+    "AMD EPYC, 2 cores; Python 3.11.7, numpy 2.4.6, OpenCV 5.1.0, gtsam 4.3.0": frames/s
+    figures are comparable only between runs on the same description."""
+    import importlib.metadata
+    import platform
+
+    import cv2
+
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as cpuinfo:
+            names = [line.split(":", 1)[1].strip() for line in cpuinfo if line.startswith("model name")]
+        model = names[0] if names else model
+    except OSError:
+        pass
+    return (f"{model}, {os.cpu_count()} cores; Python {platform.python_version()}, numpy {np.__version__}, "
+            f"OpenCV {cv2.__version__}, gtsam {importlib.metadata.version('gtsam')}")
+
+
 BENCH_RANSAC_SEEDS = (0, 1)
 """`semvo bench` runs every configuration with each of these RANSAC seeds. On 18 simulated
 campus-dynamic seeds a change of the RANSAC seed alone moved the mean ATE by 39% (README,
@@ -341,10 +362,11 @@ def format_results(rows: list[dict]) -> str:
     lines = [
         "# semvo benchmark results",
         "",
-        f"Run {today()} at commit `{git_commit(repo)}` by `semvo bench`, on this project's CI-sized machine "
-        "(2 cores, no GPU). Accuracy: Sim3-aligned ATE RMSE in % of the ground-truth path length; velocity "
-        "error std = std over time of |v_est - v_gt|; `none` = semantic gate off, `consistency` / `policy` "
-        "= one part of the gate, `both` = the whole gate, labels from the sequence's ground-truth semantics. "
+        f"Run {today()} at commit `{git_commit(repo)}` by `semvo bench`, on this project's CI-sized "
+        f"machine ({machine_description()}; no GPU). Accuracy: Sim3-aligned ATE RMSE in % of the "
+        "ground-truth path length; velocity error std = std over time of |v_est - v_gt|; `none` = "
+        "semantic gate off, `consistency` / `policy` = one part of the gate, `both` = the whole gate, "
+        "labels from the sequence's ground-truth semantics. "
         f"Every configuration ran with RANSAC seed{'s' if len(seeds) > 1 else ''} "
         f"{', '.join(map(str, seeds))}.",
         "",

@@ -134,7 +134,10 @@ def main(argv=None) -> int:
                 }
             )
         if speed_rows:
+            from semvo.bench import machine_description
+
             print()
+            print(f"machine: {machine_description()}")
             print_table(speed_rows, ["sequence", "fps_median", "fps_worst", "decode_only_fps", "runs"])
     return 0
 

@@ -1,11 +1,14 @@
 """`semvo compare` and the sample / KITTI runs end to end."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from semvo.bench import machine_description
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = REPO_ROOT / "sequences" / "sample"
@@ -117,3 +120,12 @@ def test_results_average_the_ransac_seeds_and_show_the_chance_control():
     assert ("`none` with RANSAC seed 1 against seed 0 changes the mean ATE by +50.0% [+50%, +50%]"
             in report)
     assert "Chance alone" not in format_results([row for row in rows if row["ransac_seed"] == 0])
+
+
+def test_results_name_the_machine_and_libraries():
+    """Frames/s figures compare only on the same CPU and library versions: RESULTS.md says which."""
+    import numpy
+
+    description = machine_description()
+    assert f"{os.cpu_count()} cores" in description and f"numpy {numpy.__version__}" in description
+    assert "gtsam" in description and "OpenCV" in description
