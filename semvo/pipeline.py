@@ -150,6 +150,8 @@ class Odometry:
         self._refind_after = np.zeros(0, np.int64)
         self._refind_misses = np.zeros(0, np.int64)
         self._references: dict[int, tuple[int, int]] = {}
+        # (t, the history entries it used, T_world_cam): see _extrapolate
+        self._extrapolated: tuple[float, list, np.ndarray] | None = None
 
     # --- the stream ---------------------------------------------------------------------------
     def prepare(self, frame: Frame) -> PreparedImage:
@@ -267,7 +269,7 @@ class Odometry:
         if len(pixels) == 0:
             return None
         T_world_last = self._last_good[-1][1]
-        R_predicted_last = extrapolate_pose(self._last_good, t)[:3, :3].T @ T_world_last[:3, :3]
+        R_predicted_last = self._extrapolate(t)[:3, :3].T @ T_world_last[:3, :3]
         predicted, valid = self.camera.project(self.camera.unproject(pixels) @ R_predicted_last.T)
         predicted[~valid] = np.nan
         return predicted
@@ -512,8 +514,18 @@ class Odometry:
     def _predict_seg(self, segment: Segment, t: float) -> np.ndarray | None:
         if not self._last_good:
             return None
-        T_world_cam = extrapolate_pose(self._last_good, t)
+        T_world_cam = self._extrapolate(t)
         return segment.sim3_world_seg.inverse().apply_pose(T_world_cam)
+
+    def _extrapolate(self, t: float) -> np.ndarray:
+        """`extrapolate_pose(self._last_good, t)`, computed once per frame: KLT's guess and the
+        pose prior both ask for it, with the same history."""
+        history = self._last_good[-2:]
+        cached = self._extrapolated
+        if not (cached is not None and cached[0] == t and len(cached[1]) == len(history)
+                and all(a is b for a, b in zip(cached[1], history, strict=True))):
+            self._extrapolated = cached = (t, history, extrapolate_pose(self._last_good, t))
+        return cached[2].copy()
 
     def _remember(self, segment: Segment, t: float, T_seg_cam: np.ndarray) -> None:
         self._last_good.append((t, segment.sim3_world_seg.apply_pose(T_seg_cam)))
@@ -526,13 +538,14 @@ class Odometry:
         config = self.config.keyframes
         segment = self.segments[-1]
         last = segment.keyframes[-1]
-        common = [i for i, track_id in enumerate(ids) if int(track_id) in last.observations]
+        id_list = ids.tolist()
+        common = [i for i, track_id in enumerate(id_list) if track_id in last.observations]
         landmarks_last = sum(1 for track_id in last.observations if track_id in segment.points_seg)
-        landmarks_now = sum(1 for track_id in ids if int(track_id) in segment.points_seg)
+        landmarks_now = sum(1 for track_id in id_list if track_id in segment.points_seg)
         parallax = 0.0
         if common:
             R_cam_kf = T_seg_cam[:3, :3].T @ last.T_seg_cam[:3, :3]
-            b_kf = np.array([last.observations[int(ids[i])] for i in common]) @ R_cam_kf.T
+            b_kf = np.array([last.observations[id_list[i]] for i in common]) @ R_cam_kf.T
             parallax = float(np.median(angle_between_deg(b_kf, bearings[common])))
         if not (
             parallax >= config.min_parallax_deg
@@ -771,8 +784,7 @@ class Odometry:
         """New landmarks for tracks seen in an older window keyframe and now, with enough angle."""
         window = segment.keyframes[-self.config.keyframes.window_size :]
         candidates: dict[int, list[int]] = {}
-        for index, track_id in enumerate(ids):
-            track_id = int(track_id)
+        for index, track_id in enumerate(ids.tolist()):
             if track_id in segment.points_seg:
                 continue
             for keyframe_index, keyframe in enumerate(window):
@@ -835,8 +847,10 @@ class Odometry:
 
 def _mapped_points(segment: Segment, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """bool [N], which of the track `ids` [N] have a landmark, and those landmarks [M, 3] (seg)."""
-    mapped = np.array([int(i) in segment.points_seg for i in ids], dtype=bool)
-    points = np.array([segment.points_seg[int(i)] for i in ids[mapped]]).reshape(-1, 3)
+    # plain ints: iterating a numpy array of ids costs a scalar object per element
+    points_seg, id_list = segment.points_seg, ids.tolist()
+    mapped = np.fromiter((i in points_seg for i in id_list), bool, len(id_list))
+    points = np.array([points_seg[i] for i in id_list if i in points_seg]).reshape(-1, 3)
     return mapped, points
 
 

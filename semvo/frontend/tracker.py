@@ -510,8 +510,9 @@ def _mosaic(tiles: np.ndarray, rows: int, columns: int, fill) -> np.ndarray:
 
 def sample_patches(image: np.ndarray, pixels: np.ndarray, half: int) -> np.ndarray:
     """float32 [N, 2h+1, 2h+1]: bilinear patches of a grey image [H, W] around pixels [N, 2]
-    (x, y), clamped at the image border. One gather of a (2h+2)^2 integer patch per pixel; the
-    bilinear weights are the same over a patch."""
+    (x, y), clamped at the image border. One gather of a (2h+2)^2 integer patch per pixel (by
+    flat index: half the time of a 2-D fancy index); the bilinear weights are the same over a
+    patch, the horizontal step is done once for all rows."""
     height, width = image.shape
     pixels = np.asarray(pixels, dtype=np.float32).reshape(-1, 2)
     side = 2 * half + 1
@@ -520,11 +521,13 @@ def sample_patches(image: np.ndarray, pixels: np.ndarray, half: int) -> np.ndarr
     offsets = np.arange(side + 1, dtype=np.intp)
     cols = np.clip(corner[:, 0].astype(np.intp)[:, None] + offsets, 0, width - 1)
     rows = np.clip(corner[:, 1].astype(np.intp)[:, None] + offsets, 0, height - 1)
-    block = image[rows[:, :, None], cols[:, None, :]].astype(np.float32)
+    flat = (rows * width)[:, :, None] + cols[:, None, :]
+    block = np.take(np.ascontiguousarray(image).ravel(), flat).astype(np.float32)
     fx = frac[:, 0, None, None]
     fy = frac[:, 1, None, None]
-    top = block[:, :-1, :-1] + fx * (block[:, :-1, 1:] - block[:, :-1, :-1])
-    bottom = block[:, 1:, :-1] + fx * (block[:, 1:, 1:] - block[:, 1:, :-1])
+    left, right = block[:, :, :-1], block[:, :, 1:]
+    across = left + fx * (right - left)  # [N, 2h+2, 2h+1]
+    top, bottom = across[:, :-1], across[:, 1:]
     return top + fy * (bottom - top)
 
 

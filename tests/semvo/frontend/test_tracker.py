@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from semvo.frontend import DetectorConfig, FeatureTracker, TrackerConfig
-from semvo.frontend.tracker import ImageRotation
+from semvo.frontend.tracker import ImageRotation, sample_patches
 
 DETECTOR = DetectorConfig(max_features=150, min_distance_px=6)
 CONFIG = TrackerConfig()
@@ -341,3 +341,26 @@ def test_revive_tracks_old_ids_again_in_id_order(pal_camera, scenes):
         tracker.revive(moved.ids[:1], moved.pixels[:1])
     with pytest.raises(ValueError, match="gave out"):
         tracker.revive(np.array([10_000]), np.zeros((1, 2)))
+
+
+def test_sampled_patches_are_bilinear_and_clamped_at_the_border():
+    """The appearance check's patches against bilinear interpolation written out pixel by pixel,
+    for points inside the image and near its edges (where the image is clamped)."""
+    rng = np.random.default_rng(4)
+    image = rng.integers(0, 256, (30, 40), dtype=np.uint8)
+    pixels = np.array([[12.3, 7.8], [0.4, 0.2], [38.9, 29.6], [20.0, 15.0]], np.float32)
+    half = 3
+    patches = sample_patches(image, pixels, half)
+
+    def at(x: int, y: int) -> float:
+        return float(image[min(max(y, 0), 29), min(max(x, 0), 39)])
+
+    for patch, (x, y) in zip(patches, pixels.astype(np.float64), strict=True):
+        for dy in range(-half, half + 1):
+            for dx in range(-half, half + 1):
+                px, py = x + dx, y + dy
+                x0, y0 = int(np.floor(px)), int(np.floor(py))
+                fx, fy = px - x0, py - y0
+                expected = ((1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x0 + 1, y0))
+                            + fy * ((1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1)))
+                assert patch[dy + half, dx + half] == pytest.approx(expected, abs=1e-3)
