@@ -228,7 +228,11 @@ PRESETS: dict[str, dict] = {
         "tracking": {"ransac_max_iterations": 600},
     },
 }
-"""Named presets: overrides of the defaults (`semvo run --preset NAME`). `accurate` is for
+"""Named presets: overrides of the defaults (`semvo run --preset NAME`). `fast` is for slower
+CPUs: on an AMD EPYC (2 cores, 2026-12-18, at 9a46c0c) it ran 54-58 frames/s at 1280x960 and
+62-69 at 640x480 where the default ran 45-46 and 46-54, at +31% ATE and +19% velocity error
+std (geometric means over the 8 `semvo bench` sequences, gate off, RANSAC seeds 0 and 1).
+`accurate` is for
 1280x960 or offline runs: on 18 simulated campus-dynamic seeds (71-88, 500 frames at 1280x960,
 gate off) its velocity error std was 15% lower than the default's (90% interval [-23%, -7%]);
 its ATE was 17% higher ([-12%, +55%], within the chance spread of ATE there: a change of the

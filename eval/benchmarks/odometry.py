@@ -3,6 +3,7 @@
     python eval/benchmarks/odometry.py --kitti --cylinder          # real data (needs ../shared/data)
     python eval/benchmarks/odometry.py --sequence SEQ [--semantics none gt]
     python eval/benchmarks/odometry.py --speed SEQ --repeats 3       # fps, median and worst
+    python eval/benchmarks/odometry.py --speed SEQ --preset fast     # any named preset
 
 Accuracy: Sim3-aligned ATE RMSE in % of the ground-truth path length (eval.metrics), RPE rotation
 per frame (deg), velocity error std (m/s), tracked fraction. Speed: end-to-end frames/s of
@@ -87,6 +88,7 @@ def main(argv=None) -> int:
     parser.add_argument("--gates", nargs="+", default=["both"], help="gate parts for semantic modes")
     parser.add_argument("--speed", type=Path, nargs="*", default=[], help="sequences to time")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--preset", default="default", help="named configuration preset of every run")
     args = parser.parse_args(argv)
 
     rows = []
@@ -113,7 +115,9 @@ def main(argv=None) -> int:
             for semantics in args.semantics:
                 for gate in args.gates if semantics != "none" else ["-"]:
                     out = tmp / "runs" / f"{Path(sequence).name}-{semantics}-{gate}"
-                    summary = run_once(Path(sequence), semantics, out, gate if gate != "-" else "both")
+                    summary = run_once(
+                        Path(sequence), semantics, out, gate if gate != "-" else "both", args.preset
+                    )
                     rows.append(
                         {"sequence": Path(sequence).name, "semantics": semantics, "gate": gate, **summary}
                     )
@@ -122,7 +126,8 @@ def main(argv=None) -> int:
         speed_rows = []
         for sequence in args.speed:
             fps = [
-                run_once(Path(sequence), "none", tmp / "speed" / f"{i}")["fps"] for i in range(args.repeats)
+                run_once(Path(sequence), "none", tmp / "speed" / f"{i}", preset=args.preset)["fps"]
+                for i in range(args.repeats)
             ]
             speed_rows.append(
                 {
@@ -137,7 +142,7 @@ def main(argv=None) -> int:
             from semvo.bench import machine_description
 
             print()
-            print(f"machine: {machine_description()}")
+            print(f"machine: {machine_description()}; preset: {args.preset}")
             print_table(speed_rows, ["sequence", "fps_median", "fps_worst", "decode_only_fps", "runs"])
     return 0
 
