@@ -150,8 +150,9 @@ class Odometry:
         self._refind_after = np.zeros(0, np.int64)
         self._refind_misses = np.zeros(0, np.int64)
         self._references: dict[int, tuple[int, int]] = {}
-        # (t, the history entries it used, T_world_cam): see _extrapolate
-        self._extrapolated: tuple[float, list, np.ndarray] | None = None
+        # this frame's constant-velocity prediction T_world_cam (None without a history): KLT's
+        # guess and the pose prior both use it
+        self._T_world_predicted: np.ndarray | None = None
 
     # --- the stream ---------------------------------------------------------------------------
     def prepare(self, frame: Frame) -> PreparedImage:
@@ -186,9 +187,10 @@ class Odometry:
 
     def _process(self, frame: Frame) -> FrameStats:
         started = time.perf_counter()
+        self._T_world_predicted = extrapolate_pose(self._last_good, frame.t) if self._last_good else None
         prepared = frame.prepared if isinstance(frame.prepared, PreparedImage) else self.prepare(frame)
         self._avoid = self.gate.detection_mask(frame.semantics)  # where new corners would be dropped
-        tracks = self.tracker.track(prepared, self._predict_pixels(frame.t), avoid=self._avoid)
+        tracks = self.tracker.track(prepared, self._predict_pixels(), avoid=self._avoid)
         ids = tracks.ids
         bearings = self.camera.unproject(tracks.pixels.astype(np.float64))
         gate = self.gate.update(tracks, frame.semantics)
@@ -255,7 +257,7 @@ class Odometry:
         self._caught_moving.add(track_id)
         return True
 
-    def _predict_pixels(self, t: float) -> np.ndarray | None:
+    def _predict_pixels(self) -> np.ndarray | None:
         """Where the current tracks should land, rotated by the constant-velocity prediction:
         KLT's initial guess, so fast yaw does not outrun its search window. Only when the last
         pose is the previous frame's (after a lost frame the prediction is stale)."""
@@ -269,7 +271,7 @@ class Odometry:
         if len(pixels) == 0:
             return None
         T_world_last = self._last_good[-1][1]
-        R_predicted_last = self._extrapolate(t)[:3, :3].T @ T_world_last[:3, :3]
+        R_predicted_last = self._T_world_predicted[:3, :3].T @ T_world_last[:3, :3]
         predicted, valid = self.camera.project(self.camera.unproject(pixels) @ R_predicted_last.T)
         predicted[~valid] = np.nan
         return predicted
@@ -476,7 +478,7 @@ class Odometry:
 
     def _track(self, frame: Frame, ids: np.ndarray, bearings: np.ndarray):
         segment = self.segments[-1]
-        prior = self._predict_seg(segment, frame.t)
+        prior = self._predict_seg(segment)
         T_seg_cam, inliers, mapped_ids, inlier_mask = self._absolute_pose(
             segment, frame.index, ids, bearings, prior
         )
@@ -511,21 +513,10 @@ class Odometry:
             if self._outlier_counts[track_id] >= limit:
                 segment.points_seg.pop(track_id, None)
 
-    def _predict_seg(self, segment: Segment, t: float) -> np.ndarray | None:
-        if not self._last_good:
+    def _predict_seg(self, segment: Segment) -> np.ndarray | None:
+        if self._T_world_predicted is None:
             return None
-        T_world_cam = self._extrapolate(t)
-        return segment.sim3_world_seg.inverse().apply_pose(T_world_cam)
-
-    def _extrapolate(self, t: float) -> np.ndarray:
-        """`extrapolate_pose(self._last_good, t)`, computed once per frame: KLT's guess and the
-        pose prior both ask for it, with the same history."""
-        history = self._last_good[-2:]
-        cached = self._extrapolated
-        if not (cached is not None and cached[0] == t and len(cached[1]) == len(history)
-                and all(a is b for a, b in zip(cached[1], history, strict=True))):
-            self._extrapolated = cached = (t, history, extrapolate_pose(self._last_good, t))
-        return cached[2].copy()
+        return segment.sim3_world_seg.inverse().apply_pose(self._T_world_predicted)
 
     def _remember(self, segment: Segment, t: float, T_seg_cam: np.ndarray) -> None:
         self._last_good.append((t, segment.sim3_world_seg.apply_pose(T_seg_cam)))

@@ -162,13 +162,13 @@ class OCamCamera(Camera):
         theta = np.arctan2(z_ocam, norm)
         in_table = (theta >= self._theta_table[0]) & (theta <= self._theta_table[-1])
         if in_table.all():
-            rho = self._newton(theta, np.interp(theta, self._theta_table, self._rho_table),
-                               TABLE_NEWTON_STEPS)
+            rho = self._rho_of(theta)
         else:  # rays beyond the model's valid radius (or NaN): from the inverse polynomial
-            rho = self._newton(theta, np.polynomial.polynomial.polyval(theta, self.inv_poly), NEWTON_STEPS)
-            rho[in_table] = self._newton(
-                theta[in_table], np.interp(theta[in_table], self._theta_table, self._rho_table),
-                TABLE_NEWTON_STEPS)
+            rho = np.empty_like(theta)
+            rho[in_table] = self._rho_of(theta[in_table])
+            beyond = theta[~in_table]
+            rho[~in_table] = self._newton(
+                beyond, np.polynomial.polynomial.polyval(beyond, self.inv_poly), NEWTON_STEPS)
         in_model = (rho >= 0) & (rho <= self.rho_max) & (np.linalg.norm(points_cam, axis=1) > 0)
         with np.errstate(invalid="ignore", divide="ignore"):
             scale = np.where(norm > 0, rho / norm, 0.0)
@@ -177,6 +177,10 @@ class OCamCamera(Camera):
         rows = xp * c + yp * d + self.center[1]
         cols = xp * e + yp + self.center[0]
         return np.stack([cols, rows], axis=1), in_model
+
+    def _rho_of(self, theta: np.ndarray) -> np.ndarray:
+        """rho [N] of elevations theta [N] inside the table's range: interpolated, then refined."""
+        return self._newton(theta, np.interp(theta, self._theta_table, self._rho_table), TABLE_NEWTON_STEPS)
 
     def _newton(self, theta: np.ndarray, rho: np.ndarray, steps: int) -> np.ndarray:
         """rho [N] with elevation(rho) = theta [N] (rad), by `steps` Newton steps from `rho`."""

@@ -226,11 +226,14 @@ class FeatureTracker:
         Returns:
             the tracks of this frame (survivors first, then newborns, ids increasing).
         """
-        prepared = image if isinstance(image, PreparedImage) else self.prepare(image)
+        if isinstance(image, PreparedImage):  # a raw image is checked by _grey_image
+            if image.grey.shape != (self.camera.height, self.camera.width):
+                raise ValueError(f"prepared image is {image.grey.shape}, the camera is "
+                                 f"{self.camera.width}x{self.camera.height}")
+            prepared = image
+        else:
+            prepared = self.prepare(image)
         grey, ncc_image, polar = prepared.grey, prepared.ncc_image, prepared.polar
-        if grey.shape != (self.camera.height, self.camera.width):
-            raise ValueError(f"prepared image is {grey.shape}, the camera is "
-                             f"{self.camera.width}x{self.camera.height}")
         frame = self._tracks.frame + 1
         first = self._grey is None
         self.rotation_deg = 0.0
