@@ -166,7 +166,20 @@ class KeyframeConfig:
     0.067 m/s (landmarks one keyframe sees have a depth the adjustment cannot fix). 2 against
     1: +2% [-3%, +8%] (RANSAC seed 0, in a version that re-posed by RANSAC on every landmark)."""
 
+    adjust_delay_frames: int = 6
+    """Frames tracked after a new keyframe before its window bundle adjustment takes effect. 0:
+    at once, before the next frame. With more, `semvo run` solves it in a worker process while
+    those frames are tracked (gtsam holds the GIL, so a thread could not overlap it), and the
+    next keyframe, if it comes sooner, waits for it. Frames tracked meanwhile are posed again
+    against the adjusted map once it is applied, and their RANSAC outliers do not count
+    against the landmarks. The trajectory depends on this number, never on the worker's
+    timing. On the 8 `semvo bench` sequences (14 sequence and gate pairs, RANSAC seeds 0 and 1),
+    6 against 0: ATE -5%, velocity error std -4% (geometric means; within chance), and
+    end-to-end speed +... (README)."""
+
     def __post_init__(self):
+        if self.adjust_delay_frames < 0:
+            raise ValueError(f"adjust_delay_frames must be >= 0, got {self.adjust_delay_frames}")
         if self.repose_intervals < 0:
             raise ValueError(f"repose_intervals must be >= 0, got {self.repose_intervals}")
 

@@ -7,11 +7,14 @@ then refinement) -> keyframes with triangulated landmarks -> gtsam sliding-windo
 adjustment on bearings, anchored by fixed older keyframes that see the window's landmarks -> a
 pose graph over all keyframes; frames between two keyframes are posed again against the map
 of the later keyframe's bundle adjustment, then take both keyframes' later corrections, blended
-by time. Landmarks whose tracks were lost (an occluder passed) are looked for again where the
-frame's pose projects them, by KLT from a recent keyframe's image, and tracked again under their
-old ids. A tracking failure starts a new segment, attached to the last good pose with
-its scale matched to the speed of the last second before the loss (a constant-acceleration
-fit).
+by time. A keyframe's bundle adjustment takes effect `keyframes.adjust_delay_frames` frames
+later (or before the next keyframe, if that comes first), so that it can run in a worker
+process while the next frames are tracked (`semvo.backend.solver`); the schedule is fixed by
+frame counts, never by the worker's timing. Landmarks whose tracks were lost (an occluder
+passed) are looked for again where the frame's pose projects them, by KLT from a recent
+keyframe's image, and tracked again under their old ids. A tracking failure starts a new
+segment, attached to the last good pose with its scale matched to the speed of the last second
+before the loss (a constant-acceleration fit).
 
 Frames: each segment has its own frame `seg` (its first keyframe at the origin, first baseline
 of length 1); `Segment.sim3_world_seg` maps it into the run's world frame.
@@ -27,6 +30,7 @@ from enum import Enum
 import numpy as np
 
 from semvo.backend import WindowProblem, optimize_window
+from semvo.backend.solver import InlineSolver, Ticket
 from semvo.camera import Camera
 from semvo.classes import UNKNOWN_LABEL, ClassTable
 from semvo.config import KeyframeConfig, OdometryConfig
@@ -36,6 +40,7 @@ from semvo.geometry import (
     estimate_absolute_pose,
     estimate_essential,
     invert_transform,
+    nearest_rotation,
     refine_absolute_pose,
     transform_points,
     triangulate,
@@ -98,6 +103,22 @@ class _Tracked:
 
 
 @dataclass
+class _Adjustment:
+    """A keyframe's window bundle adjustment, submitted to the solver and applied (with the
+    re-posing of `intervals`) once `frames_processed` reaches `due`."""
+
+    segment: Segment
+    problem: WindowProblem
+    anchors: list[Keyframe]
+    window: list[Keyframe]
+    intervals: list[tuple[Keyframe, Keyframe, list[_Tracked]]]
+    ticket: Ticket
+    due: int
+    delayed: bool
+    """Frames are tracked before it is applied (they are posed again then)."""
+
+
+@dataclass
 class _Template:
     """A keyframe as a template for finding its landmarks again: its image (`FeatureTracker.image`)
     and the pixels [M, 2] of its observations, by track ids [M] in increasing order."""
@@ -110,7 +131,15 @@ class _Template:
 class Odometry:
     """Monocular semantic visual odometry on bearings; see the module docstring."""
 
-    def __init__(self, config: OdometryConfig, camera: Camera, classes: ClassTable | None = None):
+    def __init__(
+        self,
+        config: OdometryConfig,
+        camera: Camera,
+        classes: ClassTable | None = None,
+        solver: InlineSolver | None = None,
+    ):
+        """`solver`: where the window bundle adjustments run (`semvo.backend.solver`; default
+        in this process). It changes the speed, never the result."""
         self.config = config
         self.camera = camera
         self.tracker = FeatureTracker(camera, scaled_detector(config, camera), config.tracker)
@@ -153,6 +182,8 @@ class Odometry:
         # this frame's constant-velocity prediction T_world_cam (None without a history): KLT's
         # guess and the pose prior both use it
         self._T_world_predicted: np.ndarray | None = None
+        self.solver = solver if solver is not None else InlineSolver()
+        self._adjustment: _Adjustment | None = None  # submitted, not applied yet
 
     # --- the stream ---------------------------------------------------------------------------
     def prepare(self, frame: Frame) -> PreparedImage:
@@ -185,8 +216,18 @@ class Odometry:
         settled, self._unsettled = self._unsettled, []
         return settled
 
+    def finish(self) -> None:
+        """Apply the bundle adjustment still pending (`keyframes.adjust_delay_frames`); `result`
+        does it as well. Call it after the last frame, not in between: applying an adjustment
+        early changes the estimates of the frames that follow."""
+        if self._adjustment is not None:
+            adjustment, self._adjustment = self._adjustment, None
+            self._apply_adjustment(adjustment)
+
     def _process(self, frame: Frame) -> FrameStats:
         started = time.perf_counter()
+        if self._adjustment is not None and self.frames_processed >= self._adjustment.due:
+            self.finish()
         self._T_world_predicted = extrapolate_pose(self._last_good, frame.t) if self._last_good else None
         prepared = frame.prepared if isinstance(frame.prepared, PreparedImage) else self.prepare(frame)
         self._avoid = self.gate.detection_mask(frame.semantics)  # where new corners would be dropped
@@ -344,7 +385,7 @@ class Odometry:
                 segment, pending.frame_index, pending.t, T_seg_cam, pending.ids, pending.bearings
             )
             self._attach(segment, pending.frame_index, pending.t, keyframe.kf_id, np.eye(4))
-        self._optimise_window(segment)
+        self._adjust(segment, [], delay_frames=0)
         resectioned = self._resection_pending(segment, [p for p in self._pending[:-1] if p is not reference])
         if self.config.init.adjust_with_waiting_frames and resectioned:
             self._adjust_initial_map(segment, resectioned)
@@ -505,9 +546,13 @@ class Odometry:
         self, segment: Segment, mapped_ids: np.ndarray, inlier_mask: np.ndarray
     ) -> None:
         limit = self.config.tracking.landmark_max_outlier_frames
+        # While a keyframe's adjustment is pending, the map is not refined yet: its new
+        # landmarks miss by more than a threshold often enough, and counting that against them
+        # drops good ones for good (on the real-texture cylinder, +35% velocity error).
+        judged = self._adjustment is None
         for track_id in mapped_ids[~inlier_mask]:
             track_id = int(track_id)
-            if self._catch_moving(segment, track_id):
+            if self._catch_moving(segment, track_id) or not judged:
                 continue
             self._outlier_counts[track_id] = self._outlier_counts.get(track_id, 0) + 1
             if self._outlier_counts[track_id] >= limit:
@@ -544,18 +589,22 @@ class Odometry:
             or landmarks_now < config.min_landmark_fraction * max(landmarks_last, 1)
         ):
             return False
+        if self._adjustment is not None:
+            # The window is about to move on: the pending adjustment must have its effect first,
+            # and this frame, tracked against the map before it, its pose against the new map
+            # (triangulating from the old one against adjusted keyframes would skew landmarks).
+            self.finish()  # poses this frame again as well (_repose_since)
+            T_seg_cam = last.T_seg_cam @ segment.frames[-1][3]
+            # a keyframe's pose: composing with it again must not let rounding errors grow
+            T_seg_cam[:3, :3] = nearest_rotation(T_seg_cam[:3, :3])
         self._triangulate_new(segment, ids, bearings, T_seg_cam)
         keyframe = self._add_keyframe(segment, frame.index, frame.t, T_seg_cam, ids, bearings)
         keyframe.T_kf_previous = invert_transform(T_seg_cam) @ last.T_seg_cam
         # The frame itself is now the keyframe: re-attach it with an identity offset.
         segment.frames[-1] = (frame.index, frame.t, keyframe.kf_id, np.eye(4))
-        self._optimise_window(segment)
         self._intervals.append((last, keyframe, self._since_keyframe[:-1]))
         self._intervals = self._intervals[max(0, len(self._intervals) - config.repose_intervals) :]
-        if self._intervals:
-            refined = _seen_twice(segment.keyframes[-config.window_size :])
-            for previous, following, tracked in self._intervals:
-                self._repose_between(segment, previous, following, tracked, refined)
+        self._adjust(segment, list(self._intervals), config.adjust_delay_frames)
         self._since_keyframe = []
         refind = self.config.tracking.refind_lost_landmarks
         if refind:
@@ -795,14 +844,41 @@ class Odometry:
                 if valid:
                     segment.points_seg[int(ids[i])] = point
 
-    def _optimise_window(self, segment: Segment) -> None:
+    def _adjust(
+        self,
+        segment: Segment,
+        intervals: list[tuple[Keyframe, Keyframe, list[_Tracked]]],
+        delay_frames: int,
+    ) -> None:
+        """Hand the bundle adjustment of the segment's newest window to the solver, to take
+        effect `delay_frames` frames from now (0: at once); the frames of `intervals` are posed
+        again then. A pending adjustment (of this or an earlier segment) is applied first."""
+        self.finish()
         problem, anchors, window = window_problem(segment, self.config.keyframes)
-        result = optimize_window(problem, self.config.window)
+        ticket = self.solver.submit(problem, self.config.window)
+        due = self.frames_processed + delay_frames
+        self._adjustment = _Adjustment(
+            segment, problem, anchors, window, intervals, ticket, due, delayed=delay_frames > 0
+        )
+        if delay_frames == 0:
+            self.finish()
+
+    def _apply_adjustment(self, adjustment: _Adjustment) -> None:
+        """Take the adjustment's result into the map, finalise the keyframes that left the
+        window, and pose the frames of its intervals again.
+
+        Landmarks dropped or triangulated anew since the submission keep their current state:
+        only a point still the very array submitted takes its optimised value."""
+        segment, problem, window = adjustment.segment, adjustment.problem, adjustment.window
+        result = self.solver.collect(adjustment.ticket)
         if result.ok:
             for kf in window:
                 kf.T_seg_cam = result.poses_T_world_cam[kf.kf_id]
-            segment.points_seg.update(result.points_world)
-            by_id = {kf.kf_id: kf for kf in (*anchors, *window)}
+            points_seg, submitted = segment.points_seg, problem.points_world
+            for track_id, point in result.points_world.items():
+                if points_seg.get(track_id) is submitted[track_id]:
+                    points_seg[track_id] = point
+            by_id = {kf.kf_id: kf for kf in (*adjustment.anchors, *window)}
             outliers = result.outlier_observations
             for (kf_id, track_id, _), outlier in zip(problem.observations, outliers, strict=True):
                 if outlier and not self._catch_moving(segment, track_id):
@@ -821,10 +897,38 @@ class Odometry:
                     self.config.keyframes.pose_graph_sigma_trans,
                 )
             segment.final_keyframes += 1
+        if adjustment.intervals:
+            refined = _seen_twice(window)
+            for previous, following, tracked in adjustment.intervals:
+                self._repose_between(segment, previous, following, tracked, refined)
+        if adjustment.delayed and segment.keyframes[-1] is window[-1]:
+            self._repose_since(segment, window[-1])
+
+    def _repose_since(self, segment: Segment, keyframe: Keyframe) -> None:
+        """Pose the frames tracked since `keyframe` (the segment's newest) again, against the
+        map its delayed adjustment just changed, as if they had been tracked against it: from
+        their poses moved along with `keyframe`, on every mapped track. The pose history of the
+        motion prior takes the new poses."""
+        history = {t: k for k, (t, _) in enumerate(self._last_good)}
+        for item in self._since_keyframe:
+            frame_index, t, kf_id, T_kf_cam = segment.frames[item.position]
+            if kf_id != keyframe.kf_id:
+                continue
+            T_seg_cam = keyframe.T_seg_cam @ T_kf_cam
+            T_seg_cam[:3, :3] = nearest_rotation(T_seg_cam[:3, :3])
+            refined = self._refine_on_map(segment, item.ids, item.bearings, T_seg_cam)
+            if refined is not None:
+                T_seg_cam = refined
+            T_kf_cam = invert_transform(keyframe.T_seg_cam) @ T_seg_cam
+            segment.frames[item.position] = (frame_index, t, kf_id, T_kf_cam)
+            if t in history:
+                self._last_good[history[t]] = (t, segment.sim3_world_seg.apply_pose(T_seg_cam))
 
     # --- results ------------------------------------------------------------------------------
     def result(self) -> OdometryResult:
-        """All poses estimated so far (valid at any moment, also after a failure)."""
+        """All poses estimated so far (valid at any moment, also after a failure); applies the
+        pending bundle adjustment first (`finish`)."""
+        self.finish()
         frames, keyframes = [], []
         for segment in self.segments:
             optimised = keyframe_poses(segment)

@@ -16,6 +16,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from semvo import __version__
+from semvo.backend.solver import InlineSolver, ProcessSolver
 from semvo.config import OdometryConfig, SemanticsMode
 from semvo.config_io import save
 from semvo.errors import SemvoError
@@ -134,7 +135,9 @@ def run_sequence(
         labels = None
     run_dir = Path(run_dir)
     folder = RunFolder(run_dir, config, sequence)
-    odometry = Odometry(config, sequence.camera)
+    # Before the prefetch thread starts: the worker is forked (see ProcessSolver).
+    solver = ProcessSolver() if config.keyframes.adjust_delay_frames > 0 else InlineSolver()
+    odometry = Odometry(config, sequence.camera, solver=solver)
     logger = viewer.open(sequence) if viewer is not None else None
     stop = len(sequence) if max_frames is None else min(len(sequence), max_frames)
     status, error = "ok", None
@@ -148,6 +151,7 @@ def run_sequence(
                 folder.add_stats(row)
             if logger is not None:
                 logger.log_frame(frame, odometry.last_info, odometry)
+        odometry.finish()
     except (SemvoError, KeyboardInterrupt) as exc:
         status, error = "failed", exc
     except Exception as exc:  # a bug: keep what was estimated, then let it surface
@@ -157,7 +161,10 @@ def run_sequence(
         logger.close()
     for row in odometry.flush():
         folder.add_stats(row)
-    result = odometry.result()
+    try:
+        result = odometry.result()
+    finally:
+        solver.close()
     folder.write_trajectories(result)
     folder.close()
     processed = odometry.frames_processed

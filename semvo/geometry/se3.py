@@ -89,6 +89,15 @@ def rotation_angle_deg(R_a: np.ndarray, R_b: np.ndarray) -> np.ndarray:
     return np.degrees(np.linalg.norm(so3_log(relative), axis=-1))
 
 
+def nearest_rotation(M: np.ndarray) -> np.ndarray:
+    """The rotation closest to ``M [..., 3, 3]`` in the Frobenius norm (``U V^T`` of its SVD, det
+    +1): stops rounding errors from growing along chains of composed transforms."""
+    U, _, Vt = np.linalg.svd(np.asarray(M, dtype=float))
+    signs = np.ones(U.shape[:-1])
+    signs[..., 2] = np.sign(np.linalg.det(U @ Vt))
+    return (U * signs[..., None, :]) @ Vt
+
+
 def make_transform(R: np.ndarray, t: np.ndarray) -> np.ndarray:
     """4x4 homogeneous transform ``[R | t]`` from ``R [..., 3, 3]`` and ``t [..., 3]``."""
     R = np.asarray(R, dtype=float)

@@ -538,3 +538,66 @@ def test_class_policy_that_verifies_motion_keeps_a_parked_car_and_not_a_moving_o
 def test_refind_settings_are_checked(overrides, message):
     with pytest.raises(ConfigError, match=f"config.tracking: .*{message}"):
         make_config("default", {"tracking": overrides})
+
+
+def test_a_delayed_adjustment_gives_the_same_trajectory_in_a_worker_process(cylinder_sequence):
+    """With `adjust_delay_frames`, the window adjustment may run beside tracking; the result is
+    applied at a fixed frame, so the trajectory is the worker's timing's business not at all."""
+    from semvo.backend.solver import ProcessSolver
+
+    sequence = Sequence(cylinder_sequence)
+    config = make_config("default", {"keyframes": {"adjust_delay_frames": 3}})
+    inline, stats = run(sequence, config)
+    with ProcessSolver() as solver:
+        solver.wait_ready(timeout_s=60.0)
+        odometry = Odometry(config, sequence.camera, solver=solver)
+        for frame in sequence:
+            odometry.step(frame)
+        odometry.flush()
+        beside = odometry.result()
+    assert np.array_equal(inline.poses_T_world_cam, beside.poses_T_world_cam)
+    assert np.array_equal(inline.keyframe_poses_T_world_cam, beside.keyframe_poses_T_world_cam)
+    # a different schedule, still an accurate one
+    at_once, _ = run(sequence, make_config())
+    assert not np.array_equal(at_once.poses_T_world_cam, inline.poses_T_world_cam)
+    assert len(inline.timestamps) == len(sequence)
+    truth = sequence.groundtruth.poses_T_world_cam[inline.frame_indices, :3, 3]
+    ate = sim3_ate(inline.poses_T_world_cam[:, :3, 3], truth)
+    assert ate / sequence.groundtruth.path_length() < 0.02
+    assert sum(s.keyframe for s in stats) >= 3
+
+
+def test_the_pending_adjustment_is_applied_by_result(cylinder_sequence):
+    sequence = Sequence(cylinder_sequence)
+    config = make_config("default", {"keyframes": {"adjust_delay_frames": 50}})  # never due by count
+    odometry = Odometry(config, sequence.camera)
+    for frame in sequence:
+        odometry.step(frame)
+    assert odometry._adjustment is not None
+    keyframe = odometry.segments[-1].keyframes[-1]
+    before = keyframe.T_seg_cam.copy()
+    odometry.result()
+    assert odometry._adjustment is None
+    assert not np.array_equal(before, keyframe.T_seg_cam)
+
+
+def test_outliers_against_a_map_awaiting_its_adjustment_do_not_drop_landmarks(cylinder_sequence):
+    sequence = Sequence(cylinder_sequence)
+    config = make_config("default", {"keyframes": {"adjust_delay_frames": 50}})
+    odometry = Odometry(config, sequence.camera)
+    for frame in sequence:
+        odometry.step(frame)
+        if odometry._adjustment is not None:
+            break
+    segment = odometry.segments[-1]
+    ids = np.array(sorted(segment.points_seg)[:10])
+    all_outliers = np.zeros(len(ids), bool)
+    limit = config.tracking.landmark_max_outlier_frames
+    assert odometry._adjustment is not None
+    for _ in range(limit):
+        odometry._drop_outlier_landmarks(segment, ids, all_outliers)
+    assert all(int(i) in segment.points_seg for i in ids)
+    odometry.finish()
+    for _ in range(limit):
+        odometry._drop_outlier_landmarks(segment, ids, all_outliers)
+    assert not any(int(i) in segment.points_seg for i in ids)

@@ -8,6 +8,7 @@ from semvo.geometry import (
     invert_transform,
     kabsch_rotation,
     make_transform,
+    nearest_rotation,
     rotation_angle_deg,
     skew,
     so3_exp,
@@ -74,3 +75,18 @@ def test_rotation_angle_and_kabsch():
     np.testing.assert_allclose(kabsch_rotation(src, src @ R.T), R, atol=1e-12)
     weights = rng.uniform(0.5, 2.0, size=10)
     np.testing.assert_allclose(kabsch_rotation(src, src @ R.T, weights), R, atol=1e-12)
+
+
+def test_nearest_rotation_repairs_a_drifted_rotation_and_keeps_a_proper_one():
+    rng = np.random.default_rng(3)
+    R = so3_exp(rng.normal(size=3))
+    assert np.allclose(nearest_rotation(R), R, atol=1e-14)
+    drifted = R + 1e-6 * rng.normal(size=(3, 3))
+    repaired = nearest_rotation(drifted)
+    assert np.abs(repaired.T @ repaired - np.eye(3)).max() < 1e-14
+    assert np.linalg.det(repaired) > 0.0
+    assert np.abs(repaired - R).max() < 1e-5
+    # batched, and a reflection comes back as the closest proper rotation
+    reflected = R @ np.diag([1.0, 1.0, -1.0])
+    both = nearest_rotation(np.stack([drifted, reflected]))
+    assert both.shape == (2, 3, 3) and np.all(np.linalg.det(both) > 0.0)

@@ -1,0 +1,210 @@
+"""Where the window bundle adjustments run: in this process, or in a worker process beside it.
+
+gtsam holds the GIL while it solves, so a thread cannot overlap a bundle adjustment with
+tracking; a second process can, on the second core. The odometry hands a problem over with
+`submit` and takes the result with `collect` a fixed number of frames later
+(`KeyframeConfig.adjust_delay_frames`), so *when* the worker finishes never changes *what* the
+odometry computes: both solvers give bit-identical results (same gtsam, same float64 input), and
+a run gives the same trajectory with either.
+
+`InlineSolver` solves on `collect`. `ProcessSolver` sends the problem to its worker at `submit`;
+a worker that is still starting up, or that died, is bypassed by solving inline, which gives the
+same numbers.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import signal
+import sys
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from semvo.backend.window import WindowConfig, WindowProblem, WindowResult, optimize_window
+
+
+@dataclass
+class Ticket:
+    """A submitted bundle adjustment; `collect` it exactly once."""
+
+    problem: WindowProblem
+    config: WindowConfig
+    remote: bool = False
+    """The worker has it (else `collect` solves it here)."""
+
+
+class InlineSolver:
+    """Solves each problem in this process when it is collected."""
+
+    def submit(self, problem: WindowProblem, config: WindowConfig) -> Ticket:
+        return Ticket(problem, config)
+
+    def collect(self, ticket: Ticket) -> WindowResult:
+        return optimize_window(ticket.problem, ticket.config)
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _pack_problem(problem: WindowProblem) -> dict:
+    """The problem with its points and observations as a few arrays: pickling thousands of [3]
+    arrays one by one would cost the tracking process several milliseconds per submission.
+    Poses stay separate arrays: gtsam's are Fortran-ordered, and numpy's matrix products round
+    differently on another memory layout, which would break bit-identity with `InlineSolver`."""
+    observations = problem.observations
+    count = len(observations)
+    return {
+        "poses_T_world_cam": problem.poses_T_world_cam,
+        "point_ids": np.fromiter(problem.points_world, np.int64, len(problem.points_world)),
+        "points": np.array(list(problem.points_world.values()), dtype=float).reshape(-1, 3),
+        "observation_kf": np.fromiter((o[0] for o in observations), np.int64, count),
+        "observation_lm": np.fromiter((o[1] for o in observations), np.int64, count),
+        "bearings": np.array([o[2] for o in observations], dtype=float).reshape(count, 3),
+        "fixed_keyframes": problem.fixed_keyframes,
+        "fixed_landmarks": problem.fixed_landmarks,
+        "scale_pair": problem.scale_pair,
+        "linearized_keyframes": problem.linearized_keyframes,
+    }
+
+
+def _unpack_problem(packed: dict) -> WindowProblem:
+    return WindowProblem(
+        poses_T_world_cam=packed["poses_T_world_cam"],
+        fixed_keyframes=packed["fixed_keyframes"],
+        points_world=dict(zip(packed["point_ids"].tolist(), packed["points"], strict=True)),
+        observations=list(
+            zip(
+                packed["observation_kf"].tolist(),
+                packed["observation_lm"].tolist(),
+                packed["bearings"],
+                strict=True,
+            )
+        ),
+        fixed_landmarks=packed["fixed_landmarks"],
+        scale_pair=packed["scale_pair"],
+        linearized_keyframes=packed["linearized_keyframes"],
+    )
+
+
+def _pack_result(result: WindowResult) -> dict:
+    packed = {field.name: getattr(result, field.name) for field in fields(result)}
+    points = packed.pop("points_world")
+    packed["point_ids"] = np.fromiter(points, np.int64, len(points))
+    packed["points"] = np.array(list(points.values()), dtype=float).reshape(-1, 3)
+    return packed
+
+
+def _unpack_result(packed: dict) -> WindowResult:
+    points = dict(zip(packed.pop("point_ids").tolist(), packed.pop("points"), strict=True))
+    return WindowResult(points_world=points, **packed)
+
+
+def _serve(connection) -> None:
+    """The worker: solve what arrives until told to stop (None) or the pipe closes."""
+    # Ctrl-C reaches the whole process group: the odometry's process handles it (and still
+    # collects the job in flight); the worker must not die of it halfway.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    connection.send("ready")
+    while True:
+        try:
+            job = connection.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        packed, config = job
+        try:
+            reply = ("ok", _pack_result(optimize_window(_unpack_problem(packed), config)))
+        except Exception as exc:  # handed back, raised where the odometry collects it
+            reply = ("error", exc)
+        connection.send(reply)
+
+
+class ProcessSolver(InlineSolver):
+    """Solves in one worker process, one problem at a time (the odometry collects each before
+    it submits the next).
+
+    The worker starts at construction: forked on Linux (milliseconds; construct the solver
+    before starting threads of your own, such as a prefetch thread), spawned elsewhere (a
+    second or so). Problems submitted before it reports ready, or when it cannot start (inside
+    a daemonic process), are solved inline. The caller owns it: `close()` it, or use `with`.
+    """
+
+    def __init__(self) -> None:
+        # fork on Linux: a start in milliseconds, without importing the caller's main module
+        # again (macOS's system libraries are not fork-safe; Windows has no fork)
+        context = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+        self._connection, child = context.Pipe()
+        self._process = context.Process(target=_serve, args=(child,), daemon=True, name="semvo-window")
+        self._ready = False
+        self._failed = False
+        try:
+            self._process.start()
+        except (OSError, AssertionError):  # AssertionError: inside a daemonic process (a Pool's)
+            self._failed = True
+        child.close()
+        self._busy = False
+
+    def wait_ready(self, timeout_s: float) -> bool:
+        """Wait up to `timeout_s` for the worker to start; whether it runs."""
+        return self._worker_ready(timeout_s)
+
+    def _worker_ready(self, timeout_s: float = 0.0) -> bool:
+        if self._failed:
+            return False
+        if not self._ready:
+            try:
+                if not self._connection.poll(timeout_s):
+                    return False
+                if self._connection.recv() != "ready":
+                    raise EOFError
+            except (EOFError, OSError):
+                self._failed = True
+                return False
+            self._ready = True
+        return True
+
+    def submit(self, problem: WindowProblem, config: WindowConfig) -> Ticket:
+        if self._busy:
+            raise RuntimeError("ProcessSolver: collect the previous problem before submitting another")
+        if self._worker_ready():
+            try:
+                self._connection.send((_pack_problem(problem), config))
+                self._busy = True
+                return Ticket(problem, config, remote=True)
+            except (OSError, ValueError):
+                self._failed = True
+        return Ticket(problem, config)
+
+    def collect(self, ticket: Ticket) -> WindowResult:
+        if not ticket.remote:
+            return optimize_window(ticket.problem, ticket.config)
+        self._busy = False
+        try:
+            status, payload = self._connection.recv()
+        except (EOFError, OSError):  # the worker died: the same numbers, solved here
+            self._failed = True
+            return optimize_window(ticket.problem, ticket.config)
+        if status == "error":
+            raise payload
+        return _unpack_result(payload)
+
+    def close(self) -> None:
+        if self._process.is_alive():
+            try:
+                if self._busy:
+                    self._connection.recv()
+                self._connection.send(None)
+            except (EOFError, OSError):
+                pass
+            self._process.join(timeout=5.0)
+            if self._process.is_alive():
+                self._process.terminate()
+        self._connection.close()
