@@ -4,6 +4,7 @@
     python eval/benchmarks/odometry.py --sequence SEQ [--semantics none gt]
     python eval/benchmarks/odometry.py --speed SEQ --repeats 3       # fps, median and worst
     python eval/benchmarks/odometry.py --speed SEQ --preset fast     # any named preset
+    python eval/benchmarks/odometry.py --speed SEQ --config FILE     # YAML overrides, as semvo run's
 
 Accuracy: Sim3-aligned ATE RMSE in % of the ground-truth path length (eval.metrics), RPE rotation
 per frame (deg), velocity error std (m/s), tracked fraction. Speed: end-to-end frames/s of
@@ -25,14 +26,21 @@ SHARED_DATA = REPO_ROOT.parent / "shared" / "data"
 
 
 def run_once(
-    sequence_path: Path, semantics: str, out: Path, gate: str = "both", preset: str = "default"
+    sequence_path: Path,
+    semantics: str,
+    out: Path,
+    gate: str = "both",
+    preset: str = "default",
+    config_file: Path | None = None,
 ) -> dict:
     from semvo.config import make_config, with_semantics
+    from semvo.config_io import load_overrides
     from semvo.io import Sequence
     from semvo.runner import run_sequence
 
     sequence = Sequence(sequence_path)
-    config = with_semantics(make_config(preset), semantics, gate)
+    overrides = load_overrides(config_file) if config_file is not None else None
+    config = with_semantics(make_config(preset, overrides, str(config_file)), semantics, gate)
     return run_sequence(sequence, config, out, quiet=True)
 
 
@@ -89,6 +97,7 @@ def main(argv=None) -> int:
     parser.add_argument("--speed", type=Path, nargs="*", default=[], help="sequences to time")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--preset", default="default", help="named configuration preset of every run")
+    parser.add_argument("--config", type=Path, help="YAML overrides of every run (as semvo run --config)")
     args = parser.parse_args(argv)
 
     rows = []
@@ -116,7 +125,12 @@ def main(argv=None) -> int:
                 for gate in args.gates if semantics != "none" else ["-"]:
                     out = tmp / "runs" / f"{Path(sequence).name}-{semantics}-{gate}"
                     summary = run_once(
-                        Path(sequence), semantics, out, gate if gate != "-" else "both", args.preset
+                        Path(sequence),
+                        semantics,
+                        out,
+                        gate if gate != "-" else "both",
+                        args.preset,
+                        args.config,
                     )
                     rows.append(
                         {"sequence": Path(sequence).name, "semantics": semantics, "gate": gate, **summary}
@@ -126,7 +140,9 @@ def main(argv=None) -> int:
         speed_rows = []
         for sequence in args.speed:
             fps = [
-                run_once(Path(sequence), "none", tmp / "speed" / f"{i}", preset=args.preset)["fps"]
+                run_once(
+                    Path(sequence), "none", tmp / "speed" / str(i), "both", args.preset, args.config
+                )["fps"]
                 for i in range(args.repeats)
             ]
             speed_rows.append(
@@ -142,7 +158,8 @@ def main(argv=None) -> int:
             from semvo.bench import machine_description
 
             print()
-            print(f"machine: {machine_description()}; preset: {args.preset}")
+            extra = f"; config: {args.config}" if args.config else ""
+            print(f"machine: {machine_description()}; preset: {args.preset}{extra}")
             print_table(speed_rows, ["sequence", "fps_median", "fps_worst", "decode_only_fps", "runs"])
     return 0
 
