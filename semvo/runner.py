@@ -162,9 +162,13 @@ def run_sequence(
     for row in odometry.flush():
         folder.add_stats(row)
     try:
-        result = odometry.result()
+        odometry.finish()  # after a failure: the adjustment still pending, if it can be had
+    except Exception as exc:  # keep what was estimated without it
+        if error is None:
+            status, error = "crashed", exc
     finally:
         solver.close()
+    result = odometry.result()
     folder.write_trajectories(result)
     folder.close()
     processed = odometry.frames_processed

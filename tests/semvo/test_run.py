@@ -104,3 +104,36 @@ def test_out_of_range_config_value_is_a_one_line_error(sequence, tmp_path):
     result = semvo("run", sequence, "--out", tmp_path / "run", "--config", tmp_path / "c.yaml")
     assert result.returncode == 1 and "c.yaml.detector: max_features must be >= 1" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_a_failing_last_adjustment_still_writes_the_poses(sequence, tmp_path, monkeypatch):
+    """The keyframe adjustment still pending after the last frame is applied by the runner;
+    when that fails, the run is marked crashed and every pose estimated so far is kept."""
+    import semvo.runner as runner
+    from semvo.backend.solver import InlineSolver
+    from semvo.config import make_config
+    from semvo.io import Sequence
+
+    collects = []
+
+    class Counting(InlineSolver):
+        fail_at = None
+
+        def collect(self, ticket):
+            collects.append(ticket)
+            if len(collects) == self.fail_at:
+                raise RuntimeError("the solver broke")
+            return super().collect(ticket)
+
+    monkeypatch.setattr(runner, "ProcessSolver", Counting)
+    config = make_config("default", {"keyframes": {"adjust_delay_frames": 50}})
+    runner.run_sequence(Sequence(sequence), config, tmp_path / "ok", quiet=True)
+    Counting.fail_at, total = len(collects), len(collects)
+    collects.clear()
+    with pytest.raises(RuntimeError, match="the solver broke"):
+        runner.run_sequence(Sequence(sequence), config, tmp_path / "run", quiet=True)
+    assert len(collects) == total
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["status"] == "crashed" and "the solver broke" in summary["error"]
+    kept = read_tum(tmp_path / "run" / "trajectory.txt")
+    assert len(kept) == len(read_tum(tmp_path / "ok" / "trajectory.txt"))
