@@ -176,7 +176,7 @@ class KeyframeConfig:
     timing. On the 8 `semvo bench` sequences (14 sequence and gate pairs, RANSAC seeds 0 and 1),
     6 against 0: ATE -5%, velocity error std -4% (geometric means; within chance). End-to-end
     speed on the 2-core CI machine, paired runs: +8% at 640x480 and +3% at 1280x960 (medians of
-    10) on a day it ran slow, up to +55% at 640x480 while it was quiet (README)."""
+    10) on a day it ran slow; +33% to +56% at 640x480 in three rounds while it was quiet (README)."""
 
     def __post_init__(self):
         if self.adjust_delay_frames < 0:
