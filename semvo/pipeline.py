@@ -594,9 +594,7 @@ class Odometry:
             # and this frame, tracked against the map before it, its pose against the new map
             # (triangulating from the old one against adjusted keyframes would skew landmarks).
             self.finish()  # poses this frame again as well (_repose_since)
-            T_seg_cam = last.T_seg_cam @ segment.frames[-1][3]
-            # a keyframe's pose: composing with it again must not let rounding errors grow
-            T_seg_cam[:3, :3] = nearest_rotation(T_seg_cam[:3, :3])
+            T_seg_cam = _attached_pose(last, segment.frames[-1][3])
         self._triangulate_new(segment, ids, bearings, T_seg_cam)
         keyframe = self._add_keyframe(segment, frame.index, frame.t, T_seg_cam, ids, bearings)
         keyframe.T_kf_previous = invert_transform(T_seg_cam) @ last.T_seg_cam
@@ -914,8 +912,7 @@ class Odometry:
             frame_index, t, kf_id, T_kf_cam = segment.frames[item.position]
             if kf_id != keyframe.kf_id:
                 continue
-            T_seg_cam = keyframe.T_seg_cam @ T_kf_cam
-            T_seg_cam[:3, :3] = nearest_rotation(T_seg_cam[:3, :3])
+            T_seg_cam = _attached_pose(keyframe, T_kf_cam)
             refined = self._refine_on_map(segment, item.ids, item.bearings, T_seg_cam)
             if refined is not None:
                 T_seg_cam = refined
@@ -947,6 +944,15 @@ def _mapped_points(segment: Segment, ids: np.ndarray) -> tuple[np.ndarray, np.nd
     mapped = np.fromiter((i in points_seg for i in id_list), bool, len(id_list))
     points = np.array([points_seg[i] for i in id_list if i in points_seg]).reshape(-1, 3)
     return mapped, points
+
+
+def _attached_pose(keyframe: Keyframe, T_kf_cam: np.ndarray) -> np.ndarray:
+    """T_seg_cam [4, 4] of a frame attached to `keyframe` by `T_kf_cam`, its rotation made
+    orthonormal again: such a pose may become a keyframe's, and rounding errors must not grow
+    along chains of keyframes composed from one another."""
+    T_seg_cam = keyframe.T_seg_cam @ T_kf_cam
+    T_seg_cam[:3, :3] = nearest_rotation(T_seg_cam[:3, :3])
+    return T_seg_cam
 
 
 def _seen_twice(keyframes: list[Keyframe]) -> np.ndarray:

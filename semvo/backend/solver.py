@@ -185,13 +185,13 @@ class ProcessSolver(InlineSolver):
 
     def collect(self, ticket: Ticket) -> WindowResult:
         if not ticket.remote:
-            return optimize_window(ticket.problem, ticket.config)
+            return super().collect(ticket)
         try:
             status, payload = self._connection.recv()
         except (EOFError, OSError):  # the worker died: the same numbers, solved here
             self._failed = True
             self._busy = False
-            return optimize_window(ticket.problem, ticket.config)
+            return super().collect(ticket)
         # (interrupted in recv, e.g. by Ctrl-C, it stays busy: close() then takes the reply)
         self._busy = False
         if status == "error":

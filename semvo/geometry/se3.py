@@ -138,7 +138,4 @@ def kabsch_rotation(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None
     dst = np.asarray(dst, dtype=float)
     if weights is not None:
         dst = dst * np.asarray(weights, dtype=float)[..., None]
-    U, _, Vt = np.linalg.svd(np.swapaxes(dst, -1, -2) @ src)  # sum_i dst_i src_i^T
-    signs = np.ones(U.shape[:-1])
-    signs[..., 2] = np.sign(np.linalg.det(U @ Vt))
-    return (U * signs[..., None, :]) @ Vt
+    return nearest_rotation(np.swapaxes(dst, -1, -2) @ src)  # of sum_i dst_i src_i^T
