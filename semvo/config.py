@@ -172,7 +172,8 @@ class KeyframeConfig:
     those frames are tracked (gtsam holds the GIL, so a thread could not overlap it), and the
     next keyframe, if it comes sooner, waits for it. Frames tracked meanwhile are posed again
     against the adjusted map once it is applied, and their RANSAC outliers do not count
-    against the landmarks. The trajectory depends on this number, never on the worker's
+    against the landmarks. The re-posing of the interval before the keyframe
+    (`repose_intervals`) then runs in the worker as well, taken at the next adjustment. The trajectory depends on this number, never on the worker's
     timing. On the 8 `semvo bench` sequences (14 sequence and gate pairs, RANSAC seeds 0 and 1),
     6 against 0: ATE -5%, velocity error std -4% (geometric means; within chance). End-to-end
     speed on the 2-core CI machine, paired runs: +8% at 640x480 and +3% at 1280x960 (medians of

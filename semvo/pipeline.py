@@ -9,8 +9,9 @@ pose graph over all keyframes; frames between two keyframes are posed again agai
 of the later keyframe's bundle adjustment, then take both keyframes' later corrections, blended
 by time. A keyframe's bundle adjustment takes effect `keyframes.adjust_delay_frames` frames
 later (or before the next keyframe, if that comes first), so that it can run in a worker
-process while the next frames are tracked (`semvo.backend.solver`); the schedule is fixed by
-frame counts, never by the worker's timing. Landmarks whose tracks were lost (an occluder
+process while the next frames are tracked (`semvo.backend.solver`), and so does the re-posing
+of the frames between keyframes after it; the schedule is fixed by frame counts, never by the
+worker's timing. Landmarks whose tracks were lost (an occluder
 passed) are looked for again where the frame's pose projects them, by KLT from a recent
 keyframe's image, and tracked again under their old ids. A tracking failure starts a new
 segment, attached to the last good pose with its scale matched to the speed of the last second
@@ -30,6 +31,7 @@ from enum import Enum
 import numpy as np
 
 from semvo.backend import WindowProblem, optimize_window
+from semvo.backend.repose import ReposeJob, repose
 from semvo.backend.solver import InlineSolver, Ticket
 from semvo.camera import Camera
 from semvo.classes import UNKNOWN_LABEL, ClassTable
@@ -41,11 +43,9 @@ from semvo.geometry import (
     estimate_essential,
     invert_transform,
     nearest_rotation,
-    refine_absolute_pose,
     transform_points,
     triangulate,
 )
-from semvo.geometry.robust import huber_knee_deg
 from semvo.io import Frame
 from semvo.odometry_data import (
     FrameInfo,
@@ -60,9 +60,6 @@ from semvo.odometry_data import (
 )
 from semvo.pose_math import Sim3, angle_between_deg, extrapolate_pose, pixel_angle_deg, predict_speed
 
-# Re-posing a frame starts from the landmarks within this many RANSAC thresholds of its old pose
-# (the bundle adjustment moved the map under it by more than one threshold).
-_REPOSE_GATE = 5.0
 # A landmark found again within this distance of a live track's pixel is the same corner: a mapped
 # track keeps it, an unmapped one hands it back.
 _REFIND_MIN_SEPARATION_PX = 2.0
@@ -116,6 +113,16 @@ class _Adjustment:
     due: int
     delayed: bool
     """Frames are tracked before it is applied (they are posed again then)."""
+
+
+@dataclass
+class _Reposing:
+    """Frames of `segment` being posed again (`ReposeJob`, handed to the solver): their entries
+    in `Segment.frames` take the new poses when it is collected."""
+
+    segment: Segment
+    positions: list[int]
+    ticket: Ticket
 
 
 @dataclass
@@ -184,6 +191,7 @@ class Odometry:
         self._T_world_predicted: np.ndarray | None = None
         self.solver = solver if solver is not None else InlineSolver()
         self._adjustment: _Adjustment | None = None  # submitted, not applied yet
+        self._reposing: _Reposing | None = None  # submitted, not collected yet
 
     # --- the stream ---------------------------------------------------------------------------
     def prepare(self, frame: Frame) -> PreparedImage:
@@ -217,17 +225,34 @@ class Odometry:
         return settled
 
     def finish(self) -> None:
-        """Apply the bundle adjustment still pending (`keyframes.adjust_delay_frames`); `result`
-        does it as well. Call it after the last frame, not in between: applying an adjustment
-        early changes the estimates of the frames that follow."""
+        """Apply the bundle adjustment still pending (`keyframes.adjust_delay_frames`) and take
+        the frames posed again after it; `result` does it as well. Call it after the last frame,
+        not in between: applying an adjustment early changes the estimates of the frames that
+        follow."""
+        self._apply_pending()
+        self._take_reposes()
+
+    def _apply_pending(self) -> None:
         if self._adjustment is not None:
             adjustment, self._adjustment = self._adjustment, None
             self._apply_adjustment(adjustment)
 
+    def _take_reposes(self) -> None:
+        """Write the poses of the frames posed again after the last adjustment (nothing reads
+        them until then: they are only the trajectory's)."""
+        if self._reposing is None:
+            return
+        reposing, self._reposing = self._reposing, None
+        frames = reposing.segment.frames
+        for position, T_kf_cam in zip(reposing.positions, self.solver.collect(reposing.ticket), strict=True):
+            if T_kf_cam is not None:
+                frame_index, t, kf_id, _ = frames[position]
+                frames[position] = (frame_index, t, kf_id, T_kf_cam)
+
     def _process(self, frame: Frame) -> FrameStats:
         started = time.perf_counter()
         if self._adjustment is not None and self.frames_processed >= self._adjustment.due:
-            self.finish()
+            self._apply_pending()
         self._T_world_predicted = extrapolate_pose(self._last_good, frame.t) if self._last_good else None
         prepared = frame.prepared if isinstance(frame.prepared, PreparedImage) else self.prepare(frame)
         self._avoid = self.gate.detection_mask(frame.semantics)  # where new corners would be dropped
@@ -593,7 +618,7 @@ class Odometry:
             # The window is about to move on: the pending adjustment must have its effect first,
             # and this frame, tracked against the map before it, its pose against the new map
             # (triangulating from the old one against adjusted keyframes would skew landmarks).
-            self.finish()  # poses this frame again as well (_repose_since)
+            self._apply_pending()  # poses this frame again as well (_repose_since)
             T_seg_cam = _attached_pose(last, segment.frames[-1][3])
         self._triangulate_new(segment, ids, bearings, T_seg_cam)
         keyframe = self._add_keyframe(segment, frame.index, frame.t, T_seg_cam, ids, bearings)
@@ -735,14 +760,13 @@ class Odometry:
     def _repose_between(
         self,
         segment: Segment,
-        previous: Keyframe,
-        keyframe: Keyframe,
-        tracked: list[_Tracked],
+        intervals: list[tuple[Keyframe, Keyframe, list[_Tracked]]],
         refined: np.ndarray,
     ) -> None:
-        """Pose the frames tracked between keyframes `previous` and `keyframe` again, against the
-        landmarks just optimised that two window keyframes see (`refined`, ids), starting from
-        their current poses.
+        """Pose the frames tracked between the keyframes `previous` and `keyframe` of each
+        interval again, against the landmarks just optimised that two window keyframes see
+        (`refined`, ids), starting from their current poses. The solver does it (in its worker
+        beside tracking, with `ProcessSolver`); `_take_reposes` writes the new poses.
 
         They were posed against the map before this bundle adjustment, which moved both
         keyframes and the landmarks; on simulated runs the velocity error grew with the distance
@@ -753,40 +777,32 @@ class Odometry:
         relative pose is reset to the optimised one, so the blending of `frame_poses` starts
         from agreement and spreads only later corrections.
         """
-        for item in tracked:
-            # Entries of segment.frames are only appended once tracking runs: `position` holds.
-            frame_index, t, kf_id, T_kf_cam = segment.frames[item.position]
-            use = np.isin(item.ids, refined)
-            T_seg_cam = self._refine_on_map(
-                segment, item.ids[use], item.bearings[use], previous.T_seg_cam @ T_kf_cam
-            )
-            if T_seg_cam is not None:
-                segment.frames[item.position] = (
-                    frame_index, t, kf_id, invert_transform(previous.T_seg_cam) @ T_seg_cam
-                )
-        keyframe.T_kf_previous = invert_transform(keyframe.T_seg_cam) @ previous.T_seg_cam
+        job = ReposeJob([], [], [], [], self.ransac.threshold_deg, self._repose_min_inliers())
+        positions = []
+        for previous, keyframe, tracked in intervals:
+            for item in tracked:
+                # Entries of segment.frames are only appended once tracking runs: `position` holds.
+                use = np.isin(item.ids, refined)
+                mapped, points = _mapped_points(segment, item.ids[use])
+                job.bearings_cam.append(item.bearings[use][mapped])
+                job.points_seg.append(points)
+                job.T_seg_cam.append(previous.T_seg_cam @ segment.frames[item.position][3])
+                job.T_seg_kf.append(previous.T_seg_cam)
+                positions.append(item.position)
+            keyframe.T_kf_previous = invert_transform(keyframe.T_seg_cam) @ previous.T_seg_cam
+        if positions:
+            self._reposing = _Reposing(segment, positions, self.solver.submit(job))
+
+    def _repose_min_inliers(self) -> int:
+        return max(self.config.tracking.min_inliers, 4)
 
     def _refine_on_map(
         self, segment: Segment, ids: np.ndarray, bearings: np.ndarray, T_seg_cam: np.ndarray
     ) -> np.ndarray | None:
-        """T_seg_cam refined from a pose already close, without sampling (half the time of a
-        RANSAC pose): robust Levenberg-Marquardt on the mapped tracks among `ids` [N] whose
-        bearings [N, 3] lie within `_REPOSE_GATE` RANSAC thresholds of their landmarks, then
-        again on those within one threshold of the refined pose; None with fewer than
-        `tracking.min_inliers` of them."""
+        """`repose` of T_seg_cam on the mapped tracks among `ids` [N] (bearings [N, 3])."""
         mapped, points = _mapped_points(segment, ids)
-        min_inliers = max(self.config.tracking.min_inliers, 4)
-        if mapped.sum() < min_inliers:
-            return None
-        bearings = bearings[mapped]
-        for gate in (_REPOSE_GATE, 1.0):
-            errors_deg = angle_between_deg(bearings, transform_points(invert_transform(T_seg_cam), points))
-            inliers = errors_deg < gate * self.ransac.threshold_deg
-            if inliers.sum() < min_inliers:
-                return None
-            knee_deg = huber_knee_deg(np.radians(errors_deg[inliers]) ** 2, self.ransac.threshold_deg)
-            T_seg_cam = refine_absolute_pose(bearings[inliers], points[inliers], T_seg_cam, knee_deg)
-        return T_seg_cam
+        threshold_deg, min_inliers = self.ransac.threshold_deg, self._repose_min_inliers()
+        return repose(bearings[mapped], points, T_seg_cam, threshold_deg, min_inliers)
 
     def _replenish_at(self, keyframe: Keyframe) -> None:
         """New corners at a keyframe, observed by it at once so they can be mapped at the next frames."""
@@ -851,7 +867,7 @@ class Odometry:
         """Hand the bundle adjustment of the segment's newest window to the solver, to take
         effect `delay_frames` frames from now (0: at once); the frames of `intervals` are posed
         again then. A pending adjustment (of this or an earlier segment) is applied first."""
-        self.finish()
+        self._apply_pending()
         problem, anchors, window = window_problem(segment, self.config.keyframes)
         ticket = self.solver.submit(problem, self.config.window)
         due = self.frames_processed + delay_frames
@@ -859,7 +875,7 @@ class Odometry:
             segment, problem, anchors, window, intervals, ticket, due, delayed=delay_frames > 0
         )
         if delay_frames == 0:
-            self.finish()
+            self._apply_pending()
 
     def _apply_adjustment(self, adjustment: _Adjustment) -> None:
         """Take the adjustment's result into the map, finalise the keyframes that left the
@@ -868,6 +884,7 @@ class Odometry:
         Landmarks dropped or triangulated anew since the submission keep their current state:
         only a point still the very array submitted takes its optimised value."""
         segment, problem, window = adjustment.segment, adjustment.problem, adjustment.window
+        self._take_reposes()  # submitted before this adjustment: the solver's order
         result = self.solver.collect(adjustment.ticket)
         if result.ok:
             for kf in window:
@@ -896,9 +913,7 @@ class Odometry:
                 )
             segment.final_keyframes += 1
         if adjustment.intervals:
-            refined = _seen_twice(window)
-            for previous, following, tracked in adjustment.intervals:
-                self._repose_between(segment, previous, following, tracked, refined)
+            self._repose_between(segment, adjustment.intervals, _seen_twice(window))
         if adjustment.delayed and segment.keyframes[-1] is window[-1]:
             self._repose_since(segment, window[-1])
 

@@ -1,15 +1,16 @@
-"""Where the window bundle adjustments run: in this process, or in a worker process beside it.
+"""Where the window bundle adjustments, and the re-posing of frames after them, run: in this
+process, or in a worker process beside it.
 
 gtsam holds the GIL while it solves, so a thread cannot overlap a bundle adjustment with
-tracking; a second process can, on the second core. The odometry hands a problem over with
-`submit` and takes the result with `collect` a fixed number of frames later
-(`KeyframeConfig.adjust_delay_frames`), so *when* the worker finishes never changes *what* the
-odometry computes: both solvers give bit-identical results (same gtsam, same float64 input), and
-a run gives the same trajectory with either.
+tracking; a second process can, on the second core. The odometry hands a job over with `submit`
+(a `WindowProblem`, or a `ReposeJob`) and takes the result with `collect` at a point fixed by
+frame counts (`KeyframeConfig.adjust_delay_frames`), so *when* the worker finishes never changes
+*what* the odometry computes: both solvers give bit-identical results (same gtsam and numpy, same
+float64 input), and a run gives the same trajectory with either.
 
-`InlineSolver` solves on `collect`. `ProcessSolver` sends the problem to its worker at `submit`;
-a worker that is still starting up, or that died, is bypassed by solving inline, which gives the
-same numbers.
+`InlineSolver` computes on `collect`. `ProcessSolver` sends the job to its worker at `submit`;
+jobs are done in the order submitted and must be collected in that order. A worker that is still
+starting up, or that died, is bypassed by computing inline, which gives the same numbers.
 """
 
 from __future__ import annotations
@@ -17,31 +18,44 @@ from __future__ import annotations
 import multiprocessing
 import signal
 import sys
+from collections import deque
 from dataclasses import dataclass, fields
 
 import numpy as np
 
+from semvo.backend.repose import ReposeJob, run_repose_job
 from semvo.backend.window import WindowConfig, WindowProblem, WindowResult, optimize_window
+
+Job = WindowProblem | ReposeJob
+JobResult = WindowResult | list[np.ndarray | None]
 
 
 @dataclass
 class Ticket:
-    """A submitted bundle adjustment; `collect` it exactly once."""
+    """A submitted job; `collect` it exactly once, in the order submitted."""
 
-    problem: WindowProblem
-    config: WindowConfig
+    problem: Job
+    config: WindowConfig | None = None
+    """The bundle adjustment's settings (a `WindowProblem`'s job)."""
     remote: bool = False
-    """The worker has it (else `collect` solves it here)."""
+    """The worker has it (else `collect` computes it here)."""
+
+
+def _compute(problem: Job, config: WindowConfig | None) -> JobResult:
+    if isinstance(problem, ReposeJob):
+        return run_repose_job(problem)
+    return optimize_window(problem, config)
 
 
 class InlineSolver:
-    """Solves each problem in this process when it is collected."""
+    """Computes each job in this process when it is collected."""
 
-    def submit(self, problem: WindowProblem, config: WindowConfig) -> Ticket:
+    def submit(self, problem: Job, config: WindowConfig | None = None) -> Ticket:
         return Ticket(problem, config)
 
-    def collect(self, ticket: Ticket) -> WindowResult:
-        return optimize_window(ticket.problem, ticket.config)
+    def collect(self, ticket: Ticket) -> JobResult:
+        """A `WindowResult` for a `WindowProblem`, `run_repose_job`'s list for a `ReposeJob`."""
+        return _compute(ticket.problem, ticket.config)
 
     def close(self) -> None:
         pass
@@ -106,8 +120,24 @@ def _unpack_result(packed: dict) -> WindowResult:
     return WindowResult(points_world=points, **packed)
 
 
+def _pack_job(problem: Job):
+    return problem if isinstance(problem, ReposeJob) else _pack_problem(problem)
+
+
+def _unpack_job(packed) -> Job:
+    return packed if isinstance(packed, ReposeJob) else _unpack_problem(packed)
+
+
+def _pack_job_result(result: JobResult):
+    return _pack_result(result) if isinstance(result, WindowResult) else result
+
+
+def _unpack_job_result(packed) -> JobResult:
+    return _unpack_result(packed) if isinstance(packed, dict) else packed
+
+
 def _serve(connection) -> None:
-    """The worker: solve what arrives until told to stop (None) or the pipe closes."""
+    """The worker: compute what arrives until told to stop (None) or the pipe closes."""
     # Ctrl-C reaches the whole process group: the odometry's process handles it (and still
     # collects the job in flight); the worker must not die of it halfway.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -121,15 +151,18 @@ def _serve(connection) -> None:
             return
         packed, config = job
         try:
-            reply = ("ok", _pack_result(optimize_window(_unpack_problem(packed), config)))
+            reply = ("ok", _pack_job_result(_compute(_unpack_job(packed), config)))
         except Exception as exc:  # handed back, raised where the odometry collects it
             reply = ("error", exc)
         connection.send(reply)
 
 
 class ProcessSolver(InlineSolver):
-    """Solves in one worker process, one problem at a time (the odometry collects each before
-    it submits the next).
+    """Computes in one worker process, in the order submitted; collect in that order too.
+
+    The jobs queue in the pipe, so keep at most one large one in flight with small ones
+    (the odometry: a window problem and a re-pose job): a worker blocked on sending a large
+    reply while this process is blocked on sending a large job would wait for ever.
 
     The worker starts at construction: forked on Linux (milliseconds; construct the solver
     before starting threads of your own, such as a prefetch thread), spawned elsewhere (a
@@ -150,7 +183,7 @@ class ProcessSolver(InlineSolver):
         except (OSError, AssertionError):  # AssertionError: inside a daemonic process (a Pool's)
             self._failed = True
         child.close()
-        self._busy = False
+        self._in_flight: deque[Ticket] = deque()
 
     def wait_ready(self, timeout_s: float) -> bool:
         """Wait up to `timeout_s` for the worker to start; whether it runs."""
@@ -171,38 +204,46 @@ class ProcessSolver(InlineSolver):
             self._ready = True
         return True
 
-    def submit(self, problem: WindowProblem, config: WindowConfig) -> Ticket:
-        if self._busy:
-            raise RuntimeError("ProcessSolver: collect the previous problem before submitting another")
+    def submit(self, problem: Job, config: WindowConfig | None = None) -> Ticket:
         if self._worker_ready():
             try:
-                self._connection.send((_pack_problem(problem), config))
-                self._busy = True
-                return Ticket(problem, config, remote=True)
+                self._connection.send((_pack_job(problem), config))
+                ticket = Ticket(problem, config, remote=True)
+                self._in_flight.append(ticket)
+                return ticket
             except (OSError, ValueError):
-                self._failed = True
+                self._give_up()
         return Ticket(problem, config)
 
-    def collect(self, ticket: Ticket) -> WindowResult:
+    def collect(self, ticket: Ticket) -> JobResult:
         if not ticket.remote:
             return super().collect(ticket)
+        if not self._in_flight or self._in_flight[0] is not ticket:
+            raise RuntimeError("ProcessSolver: collect jobs in the order they were submitted")
         try:
             status, payload = self._connection.recv()
-        except (EOFError, OSError):  # the worker died: the same numbers, solved here
-            self._failed = True
-            self._busy = False
+        except (EOFError, OSError):  # the worker died: the same numbers, computed here
+            self._give_up()
             return super().collect(ticket)
-        # (interrupted in recv, e.g. by Ctrl-C, it stays busy: close() then takes the reply)
-        self._busy = False
+        # (interrupted in recv, e.g. by Ctrl-C, it stays in flight: close() then takes the reply)
+        self._in_flight.popleft()
         if status == "error":
             raise payload
-        return _unpack_result(payload)
+        return _unpack_job_result(payload)
+
+    def _give_up(self) -> None:
+        """The worker is gone: every job in flight, and every later one, is computed here."""
+        self._failed = True
+        for ticket in self._in_flight:
+            ticket.remote = False
+        self._in_flight.clear()
 
     def close(self) -> None:
         if self._process.is_alive():
             try:
-                if self._busy:
+                for _ in range(len(self._in_flight)):
                     self._connection.recv()
+                self._in_flight.clear()
                 self._connection.send(None)
             except (EOFError, OSError):
                 pass

@@ -187,7 +187,7 @@ def test_frames_between_keyframes_share_both_keyframes_corrections():
 
 def test_frames_between_keyframes_are_posed_again_against_the_optimised_map():
     """After b's bundle adjustment the frames tracked since a are posed again from their own
-    bearings against the refined map: off poses (as tracked against the older map) come back to
+    bearings against the refined map (by the solver, taken later): off poses (as tracked against the older map) come back to
     the truth, and b's relative pose is reset to the one they now agree with. Landmarks that
     only one keyframe sees (not in `refined`) are left out, here 60 with wrong positions."""
     rng = np.random.default_rng(5)
@@ -213,7 +213,11 @@ def test_frames_between_keyframes_are_posed_again_against_the_optimised_map():
         segment.frames.append((i, 0.1 * i, 0, T_off))
         tracked.append(_Tracked(i, 0.1 * i, ids, bearings, len(segment.frames) - 1))
         truths.append(T_true)
-    odometry._repose_between(segment, a, b, tracked, refined=ids[:150])
+    before = [entry[3].copy() for entry in segment.frames]
+    odometry._repose_between(segment, [(a, b, tracked)], refined=ids[:150])
+    # the solver has the job: the frames keep their poses until it is taken
+    assert all(np.array_equal(entry[3], T) for entry, T in zip(segment.frames, before, strict=True))
+    odometry._take_reposes()
     for (frame_index, _, kf_id, T_kf_cam), T_true in zip(segment.frames, truths, strict=True):
         assert kf_id == 0
         np.testing.assert_allclose(T_kf_cam, T_true, atol=1e-6, err_msg=f"frame {frame_index}")

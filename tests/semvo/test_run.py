@@ -110,6 +110,7 @@ def test_a_failing_last_adjustment_still_writes_the_poses(sequence, tmp_path, mo
     """The keyframe adjustment still pending after the last frame is applied by the runner;
     when that fails, the run is marked crashed and every pose estimated so far is kept."""
     import semvo.runner as runner
+    from semvo.backend import WindowProblem
     from semvo.backend.solver import InlineSolver
     from semvo.config import make_config
     from semvo.io import Sequence
@@ -120,6 +121,8 @@ def test_a_failing_last_adjustment_still_writes_the_poses(sequence, tmp_path, mo
         fail_at = None
 
         def collect(self, ticket):
+            if not isinstance(ticket.problem, WindowProblem):  # frames posed again: they work
+                return super().collect(ticket)
             collects.append(ticket)
             if len(collects) == self.fail_at:
                 raise RuntimeError("the solver broke")

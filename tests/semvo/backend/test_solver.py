@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from semvo.backend import WindowConfig, WindowProblem, optimize_window
+from semvo.backend.repose import ReposeJob, run_repose_job
 from semvo.backend.solver import InlineSolver, ProcessSolver, _pack_problem, _unpack_problem
+from semvo.geometry import invert_transform, make_transform, so3_exp
 
 
 def _problem(sim, rng) -> WindowProblem:
@@ -84,11 +86,58 @@ def test_a_dead_worker_is_replaced_by_solving_here(sim, rng):
         _assert_identical(solver.collect(later), expected)
 
 
-def test_one_problem_at_a_time(sim, rng):
-    problem = _problem(sim, rng)
+def _repose_job(rng, frames: int = 4) -> tuple[ReposeJob, list[np.ndarray]]:
+    """Frames seeing 80 landmarks all around, their starting poses off by about a degree; and
+    their true T_seg_cam."""
+    job, truths = ReposeJob([], [], [], [], threshold_deg=0.5, min_inliers=10), []
+    for _ in range(frames):
+        T_seg_cam = make_transform(so3_exp(rng.normal(size=3) * 0.3), rng.normal(size=3))
+        points = T_seg_cam[:3, 3] + rng.normal(size=(80, 3)) * 5.0
+        directions = (points - T_seg_cam[:3, 3]) @ T_seg_cam[:3, :3]
+        job.bearings_cam.append(directions / np.linalg.norm(directions, axis=1, keepdims=True))
+        job.points_seg.append(points)
+        offset = make_transform(so3_exp(rng.normal(size=3) * 0.01), rng.normal(size=3) * 0.01)
+        job.T_seg_cam.append(T_seg_cam @ offset)
+        # a keyframe pose from gtsam is Fortran-ordered
+        T_seg_kf = make_transform(so3_exp(rng.normal(size=3)), rng.normal(size=3))
+        job.T_seg_kf.append(np.asfortranarray(T_seg_kf))
+        truths.append(T_seg_cam)
+    return job, truths
+
+
+def test_jobs_are_done_and_collected_in_the_order_submitted(sim, rng):
+    problem, (job, _) = _problem(sim, rng), _repose_job(rng)
+    expected_window, expected_poses = optimize_window(problem), run_repose_job(job)
     with ProcessSolver() as solver:
         solver.wait_ready(timeout_s=60.0)
-        ticket = solver.submit(problem, WindowConfig())
-        with pytest.raises(RuntimeError, match="collect"):
-            solver.submit(problem, WindowConfig())
-        solver.collect(ticket)
+        first = solver.submit(job)
+        second = solver.submit(problem, WindowConfig())
+        assert first.remote and second.remote
+        with pytest.raises(RuntimeError, match="order"):
+            solver.collect(second)
+        poses = solver.collect(first)
+        _assert_identical(solver.collect(second), expected_window)
+    assert len(poses) == len(expected_poses)
+    for got, wanted in zip(poses, expected_poses, strict=True):
+        assert np.array_equal(got, wanted)
+
+
+def test_a_dead_worker_hands_every_job_in_flight_back(sim, rng):
+    problem, (job, _) = _problem(sim, rng), _repose_job(rng)
+    with ProcessSolver() as solver:
+        solver.wait_ready(timeout_s=60.0)
+        first, second = solver.submit(job), solver.submit(problem, WindowConfig())
+        solver._process.kill()
+        for got, wanted in zip(solver.collect(first), run_repose_job(job), strict=True):
+            assert np.array_equal(got, wanted)
+        assert not second.remote
+        _assert_identical(solver.collect(second), optimize_window(problem))
+
+
+def test_a_repose_job_poses_each_frame_relative_to_its_keyframe(rng):
+    job, truths = _repose_job(rng, frames=3)
+    job.bearings_cam[2], job.points_seg[2] = job.bearings_cam[2][:5], job.points_seg[2][:5]  # too few
+    posed = run_repose_job(job)
+    assert posed[2] is None
+    for k in range(2):
+        assert np.allclose(posed[k], invert_transform(job.T_seg_kf[k]) @ truths[k], atol=1e-6)
