@@ -171,13 +171,15 @@ class KeyframeConfig:
     at once, before the next frame. With more, `semvo run` solves it in a worker process while
     those frames are tracked (gtsam holds the GIL, so a thread could not overlap it), and the
     next keyframe, if it comes sooner, waits for it. Frames tracked meanwhile are posed again
-    against the adjusted map once it is applied, and their RANSAC outliers do not count
-    against the landmarks. The re-posing of the interval before the keyframe
-    (`repose_intervals`) then runs in the worker as well, taken at the next adjustment. The trajectory depends on this number, never on the worker's
-    timing. On the 8 `semvo bench` sequences (14 sequence and gate pairs, RANSAC seeds 0 and 1),
-    6 against 0: ATE -5%, velocity error std -4% (geometric means; within chance). End-to-end
-    speed on the 2-core CI machine, paired runs: +8% at 640x480 and +3% at 1280x960 (medians of
-    10) on a day it ran slow; +33% to +56% at 640x480 in three rounds while it was quiet (README)."""
+    against the adjusted map once it is applied (all but the newest two, which the next frame's
+    prediction reads, in the worker), and their RANSAC outliers do not count against the
+    landmarks. The re-posing of the interval before the keyframe (`repose_intervals`) runs in
+    the worker as well; its poses are taken at the next adjustment. The trajectory depends on
+    this number, never on the worker's timing. On the 8 `semvo bench` sequences (14 sequence and
+    gate pairs, RANSAC seeds 0 and 1), 6 against 0: ATE -5%, velocity error std -4% (geometric
+    means; within chance). End-to-end speed on the 2-core CI machine, paired runs: +8% at
+    640x480 and +3% at 1280x960 (medians of 10) on a day it ran slow; +33% to +56% at 640x480 in
+    three rounds while it was quiet (README)."""
 
     def __post_init__(self):
         if self.adjust_delay_frames < 0:

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
@@ -60,6 +60,8 @@ from semvo.odometry_data import (
 )
 from semvo.pose_math import Sim3, angle_between_deg, extrapolate_pose, pixel_angle_deg, predict_speed
 
+# The newest frames whose poses the constant-velocity prediction reads (`extrapolate_pose`).
+_PRIOR_FRAMES = 2
 # A landmark found again within this distance of a live track's pixel is the same corner: a mapped
 # track keeps it, an unmapped one hands it back.
 _REFIND_MIN_SEPARATION_PX = 2.0
@@ -117,12 +119,30 @@ class _Adjustment:
 
 @dataclass
 class _Reposing:
-    """Frames of `segment` being posed again (`ReposeJob`, handed to the solver): their entries
-    in `Segment.frames` take the new poses when it is collected."""
+    """Frames of `segment` to pose again in the solver (`job`, one entry per frame).
+    `_take_reposes` writes their new poses into `Segment.frames`, attached to the keyframe pose
+    `T_seg_kf` of the time, and into the motion prior's history where `in_history`. Where the
+    refinement fails, the frame takes `fallback` (None: it keeps its entry)."""
 
     segment: Segment
-    positions: list[int]
-    ticket: Ticket
+    job: ReposeJob
+    positions: list[int] = field(default_factory=list)
+    T_seg_kf: list[np.ndarray] = field(default_factory=list)
+    fallback: list[np.ndarray | None] = field(default_factory=list)
+    in_history: list[bool] = field(default_factory=list)
+    ticket: Ticket | None = None
+
+    def add(self, position: int, bearings_cam: np.ndarray, points_seg: np.ndarray, T_seg_cam: np.ndarray,
+            T_seg_kf: np.ndarray, fallback: np.ndarray | None, in_history: bool) -> None:
+        """A frame: its `Segment.frames` position, usable bearings [N, 3] and their landmarks
+        [N, 3], the starting pose T_seg_cam [4, 4]."""
+        self.job.bearings_cam.append(bearings_cam)
+        self.job.points_seg.append(points_seg)
+        self.job.T_seg_cam.append(T_seg_cam)
+        self.positions.append(position)
+        self.T_seg_kf.append(T_seg_kf)
+        self.fallback.append(fallback)
+        self.in_history.append(in_history)
 
 
 @dataclass
@@ -238,16 +258,25 @@ class Odometry:
             self._apply_adjustment(adjustment)
 
     def _take_reposes(self) -> None:
-        """Write the poses of the frames posed again after the last adjustment (nothing reads
-        them until then: they are only the trajectory's)."""
+        """Write the poses of the frames posed again in the solver after the last adjustment.
+        Until then only the trajectory, and a re-attachment after a loss, would read them: it
+        takes them first (`_attach_segment`)."""
         if self._reposing is None:
             return
         reposing, self._reposing = self._reposing, None
-        frames = reposing.segment.frames
-        for position, T_kf_cam in zip(reposing.positions, self.solver.collect(reposing.ticket), strict=True):
-            if T_kf_cam is not None:
-                frame_index, t, kf_id, _ = frames[position]
-                frames[position] = (frame_index, t, kf_id, T_kf_cam)
+        frames, sim3 = reposing.segment.frames, reposing.segment.sim3_world_seg
+        history = {t: k for k, (t, _) in enumerate(self._last_good)}
+        for position, T_seg_kf, fallback, in_history, refined in zip(
+            reposing.positions, reposing.T_seg_kf, reposing.fallback, reposing.in_history,
+            self.solver.collect(reposing.ticket), strict=True,
+        ):
+            T_seg_cam = refined if refined is not None else fallback
+            if T_seg_cam is None:
+                continue
+            frame_index, t, kf_id, _ = frames[position]
+            frames[position] = (frame_index, t, kf_id, invert_transform(T_seg_kf) @ T_seg_cam)
+            if in_history and t in history:
+                self._last_good[history[t]] = (t, sim3.apply_pose(T_seg_cam))
 
     def _process(self, frame: Frame) -> FrameStats:
         started = time.perf_counter()
@@ -446,6 +475,7 @@ class Odometry:
         """World <- segment similarity: the first segment defines the world; a later one starts at
         the constant-velocity prediction of the last good pose, its unit baseline scaled to the
         distance travelled at the speed before the loss."""
+        self._take_reposes()  # the history complete
         if not self._last_good:
             return Sim3.identity()
         T_world_ref = extrapolate_pose(self._last_good, t_reference)
@@ -762,11 +792,12 @@ class Odometry:
         segment: Segment,
         intervals: list[tuple[Keyframe, Keyframe, list[_Tracked]]],
         refined: np.ndarray,
+        reposing: _Reposing,
     ) -> None:
         """Pose the frames tracked between the keyframes `previous` and `keyframe` of each
         interval again, against the landmarks just optimised that two window keyframes see
-        (`refined`, ids), starting from their current poses. The solver does it (in its worker
-        beside tracking, with `ProcessSolver`); `_take_reposes` writes the new poses.
+        (`refined`, ids), starting from their current poses: added to `reposing`, for the
+        solver (in its worker beside tracking, with `ProcessSolver`).
 
         They were posed against the map before this bundle adjustment, which moved both
         keyframes and the landmarks; on simulated runs the velocity error grew with the distance
@@ -777,21 +808,15 @@ class Odometry:
         relative pose is reset to the optimised one, so the blending of `frame_poses` starts
         from agreement and spreads only later corrections.
         """
-        job = ReposeJob([], [], [], [], self.ransac.threshold_deg, self._repose_min_inliers())
-        positions = []
         for previous, keyframe, tracked in intervals:
             for item in tracked:
                 # Entries of segment.frames are only appended once tracking runs: `position` holds.
                 use = np.isin(item.ids, refined)
                 mapped, points = _mapped_points(segment, item.ids[use])
-                job.bearings_cam.append(item.bearings[use][mapped])
-                job.points_seg.append(points)
-                job.T_seg_cam.append(previous.T_seg_cam @ segment.frames[item.position][3])
-                job.T_seg_kf.append(previous.T_seg_cam)
-                positions.append(item.position)
+                T_seg_cam = previous.T_seg_cam @ segment.frames[item.position][3]
+                reposing.add(item.position, item.bearings[use][mapped], points, T_seg_cam,
+                             previous.T_seg_cam, fallback=None, in_history=False)
             keyframe.T_kf_previous = invert_transform(keyframe.T_seg_cam) @ previous.T_seg_cam
-        if positions:
-            self._reposing = _Reposing(segment, positions, self.solver.submit(job))
 
     def _repose_min_inliers(self) -> int:
         return max(self.config.tracking.min_inliers, 4)
@@ -912,22 +937,32 @@ class Odometry:
                     self.config.keyframes.pose_graph_sigma_trans,
                 )
             segment.final_keyframes += 1
+        reposing = _Reposing(segment, ReposeJob(threshold_deg=self.ransac.threshold_deg,
+                                                min_inliers=self._repose_min_inliers()))
         if adjustment.intervals:
-            self._repose_between(segment, adjustment.intervals, _seen_twice(window))
+            self._repose_between(segment, adjustment.intervals, _seen_twice(window), reposing)
         if adjustment.delayed and segment.keyframes[-1] is window[-1]:
-            self._repose_since(segment, window[-1])
+            self._repose_since(segment, window[-1], reposing)
+        if reposing.positions:
+            reposing.ticket = self.solver.submit(reposing.job)
+            self._reposing = reposing
 
-    def _repose_since(self, segment: Segment, keyframe: Keyframe) -> None:
+    def _repose_since(self, segment: Segment, keyframe: Keyframe, reposing: _Reposing) -> None:
         """Pose the frames tracked since `keyframe` (the segment's newest) again, against the
         map its delayed adjustment just changed, as if they had been tracked against it: from
         their poses moved along with `keyframe`, on every mapped track. The pose history of the
-        motion prior takes the new poses."""
+        motion prior takes the new poses. The newest `_PRIOR_FRAMES`, which the next frame's
+        prediction reads, are posed here; the others are added to `reposing`, for the solver."""
         history = {t: k for k, (t, _) in enumerate(self._last_good)}
-        for item in self._since_keyframe:
+        items = [item for item in self._since_keyframe if segment.frames[item.position][2] == keyframe.kf_id]
+        for rank, item in enumerate(items):
             frame_index, t, kf_id, T_kf_cam = segment.frames[item.position]
-            if kf_id != keyframe.kf_id:
-                continue
             T_seg_cam = _attached_pose(keyframe, T_kf_cam)
+            if rank < len(items) - _PRIOR_FRAMES:
+                mapped, points = _mapped_points(segment, item.ids)
+                reposing.add(item.position, item.bearings[mapped], points, T_seg_cam, keyframe.T_seg_cam,
+                             fallback=T_seg_cam, in_history=True)
+                continue
             refined = self._refine_on_map(segment, item.ids, item.bearings, T_seg_cam)
             if refined is not None:
                 T_seg_cam = refined

@@ -6,7 +6,7 @@ A function of arrays alone, so that the solver's worker process can run it besid
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -50,24 +50,18 @@ def repose(
 @dataclass
 class ReposeJob:
     """Frames to pose again (`repose`), one list entry each: the usable bearings [N_i, 3]
-    (camera frame), their landmarks [N_i, 3] (segment frame), the starting T_seg_cam [4, 4], and
-    T_seg_kf [4, 4], the pose of the keyframe the frame stays attached to."""
+    (camera frame), their landmarks [N_i, 3] and the starting T_seg_cam [4, 4] (segment frame)."""
 
-    bearings_cam: list[np.ndarray]
-    points_seg: list[np.ndarray]
-    T_seg_cam: list[np.ndarray]
-    T_seg_kf: list[np.ndarray]
-    threshold_deg: float
-    min_inliers: int
+    bearings_cam: list[np.ndarray] = field(default_factory=list)
+    points_seg: list[np.ndarray] = field(default_factory=list)
+    T_seg_cam: list[np.ndarray] = field(default_factory=list)
+    threshold_deg: float = 1.0
+    min_inliers: int = 4
 
 
 def run_repose_job(job: ReposeJob) -> list[np.ndarray | None]:
-    """Each frame's new T_kf_cam [4, 4] relative to its keyframe, or None where `repose` gave
-    none (the frame keeps its pose)."""
-    posed = []
-    for bearings, points, T_seg_cam, T_seg_kf in zip(
-        job.bearings_cam, job.points_seg, job.T_seg_cam, job.T_seg_kf, strict=True
-    ):
-        refined = repose(bearings, points, T_seg_cam, job.threshold_deg, job.min_inliers)
-        posed.append(None if refined is None else invert_transform(T_seg_kf) @ refined)
-    return posed
+    """Each frame's refined T_seg_cam [4, 4], or None where `repose` gave none."""
+    return [
+        repose(bearings, points, T_seg_cam, job.threshold_deg, job.min_inliers)
+        for bearings, points, T_seg_cam in zip(job.bearings_cam, job.points_seg, job.T_seg_cam, strict=True)
+    ]

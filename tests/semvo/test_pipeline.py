@@ -8,6 +8,7 @@ import pytest
 from sequence_factory import texture_panorama
 
 from semvo.backend import WindowConfig, optimize_window
+from semvo.backend.repose import ReposeJob
 from semvo.camera import load_calibration
 from semvo.classes import ClassTable
 from semvo.config import KeyframeConfig, make_config, with_semantics
@@ -18,7 +19,7 @@ from semvo.io import Frame, Sequence
 from semvo.io.images import read_image
 from semvo.io.prefetch import prefetch_frames
 from semvo.odometry_data import Keyframe, Segment, TrackState, frame_poses
-from semvo.pipeline import Odometry, _seen_twice, _Tracked, window_problem
+from semvo.pipeline import Odometry, _Reposing, _seen_twice, _Tracked, window_problem
 from semvo.pose_math import Sim3, blend_poses, predict_speed
 from semvo.sim.cylinder import CylinderWorld, smooth_path_T_world_cam, write_cylinder_sequence
 
@@ -187,8 +188,9 @@ def test_frames_between_keyframes_share_both_keyframes_corrections():
 
 def test_frames_between_keyframes_are_posed_again_against_the_optimised_map():
     """After b's bundle adjustment the frames tracked since a are posed again from their own
-    bearings against the refined map (by the solver, taken later): off poses (as tracked against the older map) come back to
-    the truth, and b's relative pose is reset to the one they now agree with. Landmarks that
+    bearings against the refined map (by the solver, taken later): off poses (as tracked
+    against the older map) come back to the truth, and b's relative pose is reset to the one
+    they now agree with. Landmarks that
     only one keyframe sees (not in `refined`) are left out, here 60 with wrong positions."""
     rng = np.random.default_rng(5)
     odometry = Odometry(make_config(), load_calibration(CALIB_640))
@@ -214,7 +216,9 @@ def test_frames_between_keyframes_are_posed_again_against_the_optimised_map():
         tracked.append(_Tracked(i, 0.1 * i, ids, bearings, len(segment.frames) - 1))
         truths.append(T_true)
     before = [entry[3].copy() for entry in segment.frames]
-    odometry._repose_between(segment, [(a, b, tracked)], refined=ids[:150])
+    reposing = _Reposing(segment, ReposeJob(threshold_deg=odometry.ransac.threshold_deg, min_inliers=10))
+    odometry._repose_between(segment, [(a, b, tracked)], ids[:150], reposing)
+    odometry._reposing = dataclasses.replace(reposing, ticket=odometry.solver.submit(reposing.job))
     # the solver has the job: the frames keep their poses until it is taken
     assert all(np.array_equal(entry[3], T) for entry, T in zip(segment.frames, before, strict=True))
     odometry._take_reposes()

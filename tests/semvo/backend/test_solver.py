@@ -10,7 +10,7 @@ import pytest
 from semvo.backend import WindowConfig, WindowProblem, optimize_window
 from semvo.backend.repose import ReposeJob, run_repose_job
 from semvo.backend.solver import InlineSolver, ProcessSolver, _pack_problem, _unpack_problem
-from semvo.geometry import invert_transform, make_transform, so3_exp
+from semvo.geometry import make_transform, so3_exp
 
 
 def _problem(sim, rng) -> WindowProblem:
@@ -89,7 +89,7 @@ def test_a_dead_worker_is_replaced_by_solving_here(sim, rng):
 def _repose_job(rng, frames: int = 4) -> tuple[ReposeJob, list[np.ndarray]]:
     """Frames seeing 80 landmarks all around, their starting poses off by about a degree; and
     their true T_seg_cam."""
-    job, truths = ReposeJob([], [], [], [], threshold_deg=0.5, min_inliers=10), []
+    job, truths = ReposeJob(threshold_deg=0.5, min_inliers=10), []
     for _ in range(frames):
         T_seg_cam = make_transform(so3_exp(rng.normal(size=3) * 0.3), rng.normal(size=3))
         points = T_seg_cam[:3, 3] + rng.normal(size=(80, 3)) * 5.0
@@ -97,10 +97,9 @@ def _repose_job(rng, frames: int = 4) -> tuple[ReposeJob, list[np.ndarray]]:
         job.bearings_cam.append(directions / np.linalg.norm(directions, axis=1, keepdims=True))
         job.points_seg.append(points)
         offset = make_transform(so3_exp(rng.normal(size=3) * 0.01), rng.normal(size=3) * 0.01)
-        job.T_seg_cam.append(T_seg_cam @ offset)
-        # a keyframe pose from gtsam is Fortran-ordered
-        T_seg_kf = make_transform(so3_exp(rng.normal(size=3)), rng.normal(size=3))
-        job.T_seg_kf.append(np.asfortranarray(T_seg_kf))
+        # a start composed with a keyframe pose from gtsam is Fortran-ordered: mix both layouts
+        start = T_seg_cam @ offset
+        job.T_seg_cam.append(np.asfortranarray(start) if len(truths) % 2 else start)
         truths.append(T_seg_cam)
     return job, truths
 
@@ -134,10 +133,10 @@ def test_a_dead_worker_hands_every_job_in_flight_back(sim, rng):
         _assert_identical(solver.collect(second), optimize_window(problem))
 
 
-def test_a_repose_job_poses_each_frame_relative_to_its_keyframe(rng):
+def test_a_repose_job_poses_each_frame_again(rng):
     job, truths = _repose_job(rng, frames=3)
     job.bearings_cam[2], job.points_seg[2] = job.bearings_cam[2][:5], job.points_seg[2][:5]  # too few
     posed = run_repose_job(job)
     assert posed[2] is None
     for k in range(2):
-        assert np.allclose(posed[k], invert_transform(job.T_seg_kf[k]) @ truths[k], atol=1e-6)
+        assert np.allclose(posed[k], truths[k], atol=1e-6)
