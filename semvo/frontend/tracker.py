@@ -50,9 +50,14 @@ class TrackerConfig:
     the KITTI excerpt): 11 px with 4 pyramid levels against 21 px with 3 lowered the mean ATE
     by 31% and the velocity error by 19%, better on 16 of 21 in each."""
     pyramid_levels: int = 4
-    """Pyramid levels above full resolution (cv2 maxLevel): KLT follows motions up to about
-    window_px * 2**pyramid_levels / 2 pixels (88 px; fast shaking moves a PAL image ~40 px per
-    frame, and 3 levels with an 11 px window lost track there)."""
+    """Pyramid levels above full resolution (cv2 maxLevel) for a 1280x960 image: KLT follows
+    motions up to about window_px * 2**pyramid_levels / 2 pixels (88 px; fast shaking moves a
+    PAL image ~40 px per frame there, and 3 levels with an 11 px window lost track)."""
+    scale_pyramid_to_image: bool = True
+    """Use one pyramid level fewer per halving of the image diagonal against 1280x960, one more
+    per doubling (rounded; `pyramid_levels_for`), so that KLT's reach stays the same share of
+    the image: 3 levels (44 px) at 640x480, 4 on the KITTI excerpt's 1241x376. The same motion
+    moves a smaller image by fewer pixels, and each level costs time."""
     max_iterations: int = 20
     """KLT iterations per pyramid level, at most."""
     epsilon_px: float = 0.03
@@ -181,7 +186,8 @@ class FeatureTracker:
         self._roi = (slice(int(rows.min()), int(rows.max()) + 1), slice(int(cols.min()), int(cols.max()) + 1))
         self._offset = np.float32([cols.min(), rows.min()])
         cfg = self.config
-        self._lk = dict(winSize=(cfg.window_px, cfg.window_px), maxLevel=cfg.pyramid_levels,
+        levels = pyramid_levels_for(cfg, camera.width, camera.height)
+        self._lk = dict(winSize=(cfg.window_px, cfg.window_px), maxLevel=levels,
                         criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS,
                                   cfg.max_iterations, cfg.epsilon_px),
                         minEigThreshold=cfg.min_eigen)
@@ -500,6 +506,18 @@ class FeatureTracker:
         idx, cols, rows = idx[in_image], cols[in_image], rows[in_image]
         inside[idx] = self._track_mask[rows, cols]
         return inside
+
+
+REFERENCE_DIAGONAL_PX = float(np.hypot(1280, 960))
+"""The image diagonal that `TrackerConfig.pyramid_levels` is given for."""
+
+
+def pyramid_levels_for(config: TrackerConfig, width: int, height: int) -> int:
+    """KLT's pyramid levels (cv2 maxLevel) for a width x height image (`scale_pyramid_to_image`)."""
+    if not config.scale_pyramid_to_image:
+        return config.pyramid_levels
+    change = int(np.round(np.log2(np.hypot(width, height) / REFERENCE_DIAGONAL_PX)))
+    return max(0, config.pyramid_levels + change)
 
 
 def _mosaic(tiles: np.ndarray, rows: int, columns: int, fill) -> np.ndarray:

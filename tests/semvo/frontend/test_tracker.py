@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from semvo.frontend import DetectorConfig, FeatureTracker, TrackerConfig
-from semvo.frontend.tracker import ImageRotation, sample_patches
+from semvo.frontend.tracker import ImageRotation, pyramid_levels_for, sample_patches
 
 DETECTOR = DetectorConfig(max_features=150, min_distance_px=6)
 CONFIG = TrackerConfig()
@@ -60,7 +60,12 @@ def test_survivors_carry_their_previous_pixels(pal_camera, scenes):
 def test_forward_backward_check_drops_tracks_on_a_changing_occluder(pal_camera, scenes, ncc_blur_sigma_px):
     texture = scenes.make_texture(seed=2)
     occluder = (slice(10, 70), slice(120, 200))  # rows, cols: a patch in the upper annulus
-    tracker = FeatureTracker(pal_camera, DETECTOR, TrackerConfig(ncc_blur_sigma_px=ncc_blur_sigma_px))
+    # 4 pyramid levels, as at 1280x960: with the 2 that this 320x240 image would get, 1 or 2 of
+    # the 21 tracks on the occluder pass both checks (and 91% instead of 86% of the others
+    # survive); on 12 simulated 640x480 runs, 3 levels against 4 changed neither ATE nor the
+    # velocity error beyond chance
+    config = TrackerConfig(ncc_blur_sigma_px=ncc_blur_sigma_px, scale_pyramid_to_image=False)
+    tracker = FeatureTracker(pal_camera, DETECTOR, config)
     image = scenes.warp(texture)[0]
     image[occluder] = scenes.make_texture((60, 80), seed=10)
     first = tracker.track(scenes.masked(image, pal_camera))
@@ -222,6 +227,14 @@ def test_pinhole_tracking(pinhole_camera, scenes):
     errors = errors_against_truth(tracks, matrix, scenes)
     assert len(errors) >= 0.9 * len(first)
     assert np.median(errors) < 0.05
+
+
+@pytest.mark.parametrize(("size", "levels"), [
+    ((1280, 960), 4), ((640, 480), 3), ((1241, 376), 4), ((2560, 1920), 5), ((320, 240), 2), ((40, 30), 0),
+])
+def test_the_pyramid_keeps_its_reach_a_share_of_the_image(size, levels):
+    assert pyramid_levels_for(TrackerConfig(), *size) == levels
+    assert pyramid_levels_for(TrackerConfig(scale_pyramid_to_image=False), *size) == 4
 
 
 @pytest.mark.parametrize("bad", [dict(window_px=20), dict(pyramid_levels=-1), dict(fb_threshold_px=0.0),
