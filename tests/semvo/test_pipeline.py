@@ -575,6 +575,28 @@ def test_a_delayed_adjustment_gives_the_same_trajectory_in_a_worker_process(cyli
     assert sum(s.keyframe for s in stats) >= 3
 
 
+def test_posing_frames_again_later_in_the_solver_changes_nothing(cylinder_sequence, monkeypatch):
+    """The frames posed again after an adjustment take their poses at the next one: the same
+    trajectory as taking them at once, and as posing every frame tracked meanwhile here
+    (nothing but the trajectory reads them in between)."""
+    import semvo.pipeline as pipeline
+
+    sequence = Sequence(cylinder_sequence)
+    config = make_config("default", {"keyframes": {"adjust_delay_frames": 3}})
+    deferred, _ = run(sequence, config)
+    apply = pipeline.Odometry._apply_adjustment
+
+    def apply_and_take(self, adjustment):
+        apply(self, adjustment)
+        self._take_reposes()
+
+    monkeypatch.setattr(pipeline.Odometry, "_apply_adjustment", apply_and_take)
+    monkeypatch.setattr(pipeline, "_PRIOR_FRAMES", 1 << 20)
+    at_once, _ = run(sequence, config)
+    assert np.array_equal(deferred.poses_T_world_cam, at_once.poses_T_world_cam)
+    assert np.array_equal(deferred.keyframe_poses_T_world_cam, at_once.keyframe_poses_T_world_cam)
+
+
 def test_the_pending_adjustment_is_applied_by_result(cylinder_sequence):
     sequence = Sequence(cylinder_sequence)
     config = make_config("default", {"keyframes": {"adjust_delay_frames": 50}})  # never due by count
