@@ -56,7 +56,7 @@ class TrackerConfig:
     scale_pyramid_to_image: bool = True
     """Use one pyramid level fewer per halving of the image diagonal against 1280x960, one more
     per doubling (rounded; `pyramid_levels_for`), so that KLT's reach stays the same share of
-    the image: 3 levels (44 px) at 640x480, 4 on the KITTI excerpt's 1241x376. The same motion
+    the image: 3 levels (44 px) at 640x480, 4 on the KITTI excerpt's 1226x370. The same motion
     moves a smaller image by fewer pixels, and each level costs time."""
     max_iterations: int = 20
     """KLT iterations per pyramid level, at most."""
