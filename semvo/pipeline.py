@@ -121,19 +121,19 @@ class _Adjustment:
 class _Reposing:
     """Frames of `segment` to pose again in the solver (`job`, one entry per frame).
     `_take_reposes` writes their new poses into `Segment.frames`, attached to the keyframe pose
-    `T_seg_kf` of the time, and into the motion prior's history where `in_history`. Where the
-    refinement fails, the frame takes `fallback` (None: it keeps its entry)."""
+    `T_seg_kf` of the time. A frame tracked while the adjustment was pending (`since`) takes its
+    starting pose where the refinement fails, and its motion-prior history entry takes the new
+    pose; a frame between keyframes keeps its entry where the refinement fails."""
 
     segment: Segment
     job: ReposeJob
     positions: list[int] = field(default_factory=list)
     T_seg_kf: list[np.ndarray] = field(default_factory=list)
-    fallback: list[np.ndarray | None] = field(default_factory=list)
-    in_history: list[bool] = field(default_factory=list)
+    since: list[bool] = field(default_factory=list)
     ticket: Ticket | None = None
 
     def add(self, position: int, bearings_cam: np.ndarray, points_seg: np.ndarray, T_seg_cam: np.ndarray,
-            T_seg_kf: np.ndarray, fallback: np.ndarray | None, in_history: bool) -> None:
+            T_seg_kf: np.ndarray, since: bool) -> None:
         """A frame: its `Segment.frames` position, usable bearings [N, 3] and their landmarks
         [N, 3], the starting pose T_seg_cam [4, 4]."""
         self.job.bearings_cam.append(bearings_cam)
@@ -141,8 +141,7 @@ class _Reposing:
         self.job.T_seg_cam.append(T_seg_cam)
         self.positions.append(position)
         self.T_seg_kf.append(T_seg_kf)
-        self.fallback.append(fallback)
-        self.in_history.append(in_history)
+        self.since.append(since)
 
 
 @dataclass
@@ -264,19 +263,29 @@ class Odometry:
         if self._reposing is None:
             return
         reposing, self._reposing = self._reposing, None
-        frames, sim3 = reposing.segment.frames, reposing.segment.sim3_world_seg
-        history = {t: k for k, (t, _) in enumerate(self._last_good)}
-        for position, T_seg_kf, fallback, in_history, refined in zip(
-            reposing.positions, reposing.T_seg_kf, reposing.fallback, reposing.in_history,
+        history = self._history_index()
+        segment = reposing.segment
+        for position, T_seg_kf, since, start, refined in zip(
+            reposing.positions, reposing.T_seg_kf, reposing.since, reposing.job.T_seg_cam,
             self.solver.collect(reposing.ticket), strict=True,
         ):
-            T_seg_cam = refined if refined is not None else fallback
-            if T_seg_cam is None:
-                continue
-            frame_index, t, kf_id, _ = frames[position]
-            frames[position] = (frame_index, t, kf_id, invert_transform(T_seg_kf) @ T_seg_cam)
-            if in_history and t in history:
-                self._last_good[history[t]] = (t, sim3.apply_pose(T_seg_cam))
+            if since:
+                self._set_reposed(segment, position, T_seg_kf, start if refined is None else refined, history)
+            elif refined is not None:
+                self._set_reposed(segment, position, T_seg_kf, refined)
+
+    def _history_index(self) -> dict[float, int]:
+        """Where each time of the motion prior's history is in `_last_good`."""
+        return {t: k for k, (t, _) in enumerate(self._last_good)}
+
+    def _set_reposed(self, segment: Segment, position: int, T_seg_kf: np.ndarray, T_seg_cam: np.ndarray,
+                     history: dict[float, int] | None = None) -> None:
+        """A frame posed again: its `Segment.frames` entry attached to the keyframe pose T_seg_kf
+        by T_seg_cam [4, 4], and with `history` (`_history_index`) its motion-prior entry too."""
+        frame_index, t, kf_id, _ = segment.frames[position]
+        segment.frames[position] = (frame_index, t, kf_id, invert_transform(T_seg_kf) @ T_seg_cam)
+        if history is not None and t in history:
+            self._last_good[history[t]] = (t, segment.sim3_world_seg.apply_pose(T_seg_cam))
 
     def _process(self, frame: Frame) -> FrameStats:
         started = time.perf_counter()
@@ -815,7 +824,7 @@ class Odometry:
                 mapped, points = _mapped_points(segment, item.ids[use])
                 T_seg_cam = previous.T_seg_cam @ segment.frames[item.position][3]
                 reposing.add(item.position, item.bearings[use][mapped], points, T_seg_cam,
-                             previous.T_seg_cam, fallback=None, in_history=False)
+                             previous.T_seg_cam, since=False)
             keyframe.T_kf_previous = invert_transform(keyframe.T_seg_cam) @ previous.T_seg_cam
 
     def _repose_min_inliers(self) -> int:
@@ -953,23 +962,18 @@ class Odometry:
         their poses moved along with `keyframe`, on every mapped track. The pose history of the
         motion prior takes the new poses. The newest `_PRIOR_FRAMES`, which the next frame's
         prediction reads, are posed here; the others are added to `reposing`, for the solver."""
-        history = {t: k for k, (t, _) in enumerate(self._last_good)}
+        history = self._history_index()
         items = [item for item in self._since_keyframe if segment.frames[item.position][2] == keyframe.kf_id]
         for rank, item in enumerate(items):
-            frame_index, t, kf_id, T_kf_cam = segment.frames[item.position]
-            T_seg_cam = _attached_pose(keyframe, T_kf_cam)
+            T_seg_cam = _attached_pose(keyframe, segment.frames[item.position][3])
             if rank < len(items) - _PRIOR_FRAMES:
                 mapped, points = _mapped_points(segment, item.ids)
                 reposing.add(item.position, item.bearings[mapped], points, T_seg_cam, keyframe.T_seg_cam,
-                             fallback=T_seg_cam, in_history=True)
+                             since=True)
                 continue
             refined = self._refine_on_map(segment, item.ids, item.bearings, T_seg_cam)
-            if refined is not None:
-                T_seg_cam = refined
-            T_kf_cam = invert_transform(keyframe.T_seg_cam) @ T_seg_cam
-            segment.frames[item.position] = (frame_index, t, kf_id, T_kf_cam)
-            if t in history:
-                self._last_good[history[t]] = (t, segment.sim3_world_seg.apply_pose(T_seg_cam))
+            self._set_reposed(segment, item.position, keyframe.T_seg_cam,
+                              T_seg_cam if refined is None else refined, history)
 
     # --- results ------------------------------------------------------------------------------
     def result(self) -> OdometryResult:
