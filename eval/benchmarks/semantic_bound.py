@@ -3,6 +3,7 @@
     python eval/benchmarks/semantic_bound.py --seeds 51 52 53          # campus-dynamic, 500 frames
     python eval/benchmarks/semantic_bound.py --seeds 1 --frames 100 --resolution 640 480
     python eval/benchmarks/semantic_bound.py --seeds 51 52 53 --ransac-seeds 0 1
+    python eval/benchmarks/semantic_bound.py --seeds 51 52 53 --agent-density 3   # 3x the traffic
 
 For each seed it renders (kept in --cache) the scenario and its *static twin*: the same
 scenario without agents, so the same world, camera path and sensor noise. From the two depth
@@ -115,6 +116,9 @@ def main(argv=None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", required=True, help="world seeds to render and run")
     parser.add_argument("--scenario", default="campus-dynamic", help="a scenario with moving agents")
     parser.add_argument("--frames", type=int, default=500)
+    parser.add_argument("--agent-density", type=float, default=1.0, metavar="F",
+                        help="F times the scenario's moving agents (as semvo simulate --agent-density; "
+                        "the static twin is the same for every F)")
     parser.add_argument("--resolution", type=int, nargs=2, default=[1280, 960], metavar=("W", "H"))
     parser.add_argument("--cache", type=Path, default=Path("runs/semantic_bound"),
                         help="where sequences, oracle labels and runs are kept")
@@ -130,26 +134,29 @@ def main(argv=None) -> int:
 
     from eval.paired import format_change
     from semvo.errors import SemvoError
-    from semvo.sim.scenarios import get_scenario
+    from semvo.sim.scenarios import get_scenario, with_agent_density
     from semvo.sim.traffic import AgentDensity
 
     try:
-        scenario = get_scenario(args.scenario)
+        base_scenario = get_scenario(args.scenario)
+        scenario = with_agent_density(base_scenario, args.agent_density)
     except SemvoError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     if scenario.agents == AgentDensity():
         print(f"error: scenario {scenario.name} has no moving agents: nothing to bound", file=sys.stderr)
         return 1
-    twin_scenario = dataclasses.replace(scenario, name=f"{scenario.name}-static-twin", agents=AgentDensity())
+    twin_scenario = dataclasses.replace(base_scenario, name=f"{scenario.name}-static-twin",
+                                        agents=AgentDensity())
     resolution = (args.resolution[0], args.resolution[1])
     variants = ["none", *(v for v in args.variants if v != "none")]
     rows, figures = [], {variant: [] for variant in variants}
     none_by_ransac_seed: list[list[tuple]] = []  # [world seed][RANSAC seed] -> (ATE, vel, tracked)
     for seed in args.seeds:
-        tag = f"{scenario.name}-{seed}-{args.frames}-{resolution[0]}x{resolution[1]}"
+        base_tag = f"{scenario.name}-{seed}-{args.frames}-{resolution[0]}x{resolution[1]}"
+        tag = base_tag if args.agent_density == 1 else f"{base_tag}-agents{args.agent_density:g}x"
         scene = render(scenario, seed, args.frames, resolution, args.cache / tag)
-        twin = render(twin_scenario, seed, args.frames, resolution, args.cache / f"{tag}-static-twin")
+        twin = render(twin_scenario, seed, args.frames, resolution, args.cache / f"{base_tag}-static-twin")
         oracle, share = write_oracle_labels(scene, twin, args.cache / f"{tag}-oracle-labels")
         row = {"seed": seed, "moving share": share}
         for variant in variants:
@@ -167,7 +174,8 @@ def main(argv=None) -> int:
             figures[variant].append((ate, velocity, min(run[2] for run in runs)))
             row[variant] = f"{ate:.3f} / {velocity:.4f}"
         rows.append(row)
-    print(f"{scenario.name}, {args.frames} frames at {resolution[0]}x{resolution[1]}: "
+    density = "" if args.agent_density == 1 else f" with {args.agent_density:g}x its moving agents"
+    print(f"{scenario.name}{density}, {args.frames} frames at {resolution[0]}x{resolution[1]}: "
           "ATE % / velocity error std m/s (moving share: of the image's pixels)"
           + (f", each the mean over RANSAC seeds {' '.join(map(str, args.ransac_seeds))}"
              if len(args.ransac_seeds) > 1 else ""))

@@ -10,7 +10,8 @@ from semvo.errors import SemvoError
 EXAMPLES = """examples:
   semvo simulate --list
   semvo simulate runs/sim --scenario campus-dynamic --frames 300 --resolution 640x480
-  semvo simulate runs/car --scenario street-vehicle --seed 3 --panoramas --pinhole-views 50"""
+  semvo simulate runs/car --scenario street-vehicle --seed 3 --panoramas --pinhole-views 50
+  semvo simulate runs/crowd --scenario campus-dynamic --agent-density 3"""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,6 +32,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pinhole-views", type=int, default=0, metavar="N",
                         help="also render N perspective views (512x256, 90 deg) with labels into "
                              "pinhole_views/")
+    parser.add_argument("--agent-density", type=float, default=1.0, metavar="F",
+                        help="F times the scenario's moving agents (pedestrians, cyclists, cars): 0 = "
+                             "none, i.e. the static twin of the same world, path and noise; 2 = twice "
+                             "the traffic (default 1)")
     parser.add_argument("--no-depth", action="store_true", help="do not write depth/")
     parser.add_argument("--png", action="store_true", help="write images as PNG (default JPEG quality 95)")
     parser.add_argument("--jpeg-quality", type=int, default=95, metavar="Q",
@@ -41,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, quiet: bool = False) -> int:
     """Run `semvo simulate`; raises SemvoError for bad input."""
-    from semvo.sim.scenarios import SCENARIOS, get_scenario
+    from semvo.sim.scenarios import SCENARIOS, get_scenario, with_agent_density
 
     if args.list:
         width = max(len(s.name) for s in SCENARIOS)
@@ -52,7 +57,7 @@ def run(args: argparse.Namespace, quiet: bool = False) -> int:
         raise SemvoError("semvo simulate needs OUT_DIR (or --list)")
     from semvo.sim.simulate import parse_resolution, simulate_sequence
 
-    scenario = get_scenario(args.scenario)
+    scenario = with_agent_density(get_scenario(args.scenario), args.agent_density)
     resolution = parse_resolution(args.resolution) if args.resolution else scenario.resolution
     frames = scenario.frames if args.frames is None else args.frames
     progress = None

@@ -7,7 +7,7 @@ the sensor; the seed then draws one world, one path start and one set of agents.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from semvo.errors import SemvoError
 from semvo.sim.motion import MotionProfile
@@ -78,6 +78,22 @@ BENCHMARK_SUITE: list[tuple[str, int]] = [
     ("street-vehicle", 1), ("rapid-motion", 1),
 ]
 """(scenario name, seed) pairs that `semvo bench` runs; each at its default frames (600 = 60 s)."""
+
+
+def with_agent_density(scenario: Scenario, factor: float) -> Scenario:
+    """`scenario` with `factor` times its moving agents (`semvo simulate --agent-density`).
+
+    The world, the camera path and the sensor noise do not depend on the agents, so factor 0 is
+    the scenario's *static twin* and factor 2 the same run in twice the traffic. Raises
+    SemvoError for a negative or non-finite factor."""
+    if factor == 1:
+        return scenario
+    try:
+        agents = scenario.agents.scaled(factor)
+    except ValueError as exc:
+        raise SemvoError(f"--agent-density: {exc}") from None
+    return replace(scenario, agents=agents,
+                   description=f"{scenario.description}; moving agents x{factor:g}")
 
 
 def scenario_names() -> list[str]:

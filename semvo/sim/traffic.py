@@ -27,6 +27,13 @@ class AgentDensity:
     cars: float = 0.0
     """cars driving around one or more blocks in the lanes"""
 
+    def scaled(self, factor: float) -> AgentDensity:
+        """Every rate times `factor` (>= 0; 0 = no agents at all)."""
+        if not (np.isfinite(factor) and factor >= 0):
+            raise ValueError(f"agent density factor must be finite and >= 0, got {factor}")
+        return AgentDensity(*(rate * factor for rate in
+                              (self.pedestrians, self.crossing, self.cyclists, self.cars)))
+
 
 def _count(rate: float, rng: np.random.Generator) -> int:
     return int(rng.poisson(rate)) if rate > 0 else 0

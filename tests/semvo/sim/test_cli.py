@@ -41,6 +41,7 @@ def test_simulate_list(capsys):
     (["--scenario", "moon-base"], "unknown scenario"),
     (["--resolution", "big"], "WIDTHxHEIGHT"),
     (["--resolution", "300x300"], "4:3"),
+    (["--agent-density", "-2"], "--agent-density"),
 ])
 def test_simulate_bad_input_is_one_line_exit_1(tmp_path, capsys, args, message):
     assert main(["simulate", str(tmp_path / "out"), "--frames", "1", *args]) == 1
