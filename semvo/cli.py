@@ -235,6 +235,32 @@ def build_parser() -> argparse.ArgumentParser:
     from_kitti.add_argument("out_dir", type=Path, help="sequence folder to write (images are symlinked)")
     from_kitti.add_argument("--copy", action="store_true", help="copy the images instead of symlinking them")
 
+    from_video = command(
+        "from-video",
+        "convert a video file of a recorded run into a semvo sequence",
+        "semvo from-video robot_run.mp4 runs/robot_run --calib calib_results.txt --every 3\n"
+        "  semvo run runs/robot_run",
+    )
+    from_video.add_argument("video", type=Path,
+                            help="video file (mp4, avi, mkv, mov, ...: what OpenCV decodes)")
+    from_video.add_argument("out_dir", type=Path,
+                            help="sequence folder to write (must not exist or be empty)")
+    from_video.add_argument("--calib", type=Path, required=True,
+                            help="the camera's calibration (calib.yaml, OCamCalib calib_results.txt, ...; "
+                            "see `semvo calib`); its size must be the video's")
+    from_video.add_argument("--every", type=int, default=1, metavar="K",
+                            help="keep every K-th frame (default 1: all; e.g. 3 turns 30 Hz into 10 Hz)")
+    from_video.add_argument("--start", type=float, default=0.0, metavar="SECONDS",
+                            help="skip the video before this time (default 0)")
+    from_video.add_argument("--max-frames", type=int, metavar="N", help="stop after writing N frames")
+    from_video.add_argument("--rate", type=float, metavar="HZ",
+                            help="frame rate to time the frames by (frame k at k / HZ), for videos whose "
+                            "own timestamps are missing or wrong (default: the video's timestamps)")
+    from_video.add_argument("--mask", type=Path, metavar="PNG",
+                            help="static mask of usable pixels (255 = usable, e.g. hiding the robot), "
+                            "written as mask.png")
+    from_video.add_argument("--png", action="store_true", help="write PNG images (default JPEG quality 95)")
+
     evaluate = command(
         "eval",
         "trajectory accuracy and smoothness against ground truth",

@@ -180,3 +180,17 @@ def from_kitti(args: argparse.Namespace, quiet: bool = False) -> int:
     out = kitti_to_sequence(args.kitti_dir, args.out_dir, link=not args.copy)
     print(f"wrote {out} ({len(Sequence(out))} frames)")
     return 0
+
+
+def from_video(args: argparse.Namespace, quiet: bool = False) -> int:
+    from semvo.io.video import video_to_sequence
+
+    def progress(iterable, total):
+        return tqdm(iterable, total=total, desc=f"decode {args.video.name}", unit="frame", disable=quiet)
+
+    written = video_to_sequence(args.video, args.out_dir, args.calib, every=args.every, start_s=args.start,
+                                max_frames=args.max_frames, rate_hz=args.rate, mask_path=args.mask,
+                                image_format="png" if args.png else "jpg", progress=progress)
+    sequence = Sequence(args.out_dir)
+    print(f"wrote {args.out_dir} ({written} frames, {sequence.duration():.2f} s)")
+    return 0
