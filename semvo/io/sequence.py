@@ -52,6 +52,10 @@ class Frame:
     thread); None: the odometry does it itself."""
 
 
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".webm", ".m4v", ".mpg", ".mpeg", ".h264", ".h265")
+"""Video files that `semvo from-video` converts, named in the error for a video given as a sequence."""
+
+
 class Sequence:
     """A recorded or simulated run; validated when opened, frames read lazily.
 
@@ -61,6 +65,10 @@ class Sequence:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
+        if self.path.is_file():
+            hint = (f": convert the video with `semvo from-video {self.path} OUT_DIR --calib CALIB`"
+                    if self.path.suffix.lower() in VIDEO_SUFFIXES else " (see sequences/README.md)")
+            raise SequenceError(f"{self.path}: a file, not a sequence folder{hint}")
         if not self.path.is_dir():
             raise SequenceError(f"{self.path}: sequence folder not found")
         self.notes: list[str] = []

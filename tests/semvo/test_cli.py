@@ -67,6 +67,8 @@ def test_info_on_a_tiny_sequence(tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (["info", "no/such/sequence"], "semvo info: error: no/such/sequence: sequence folder not found"),
+    (["run", "pyproject.toml"],
+     "semvo run: error: pyproject.toml: a file, not a sequence folder (see sequences/README.md)"),
     (["calib", "missing.yaml"], "semvo calib: error: missing.yaml: calibration file not found"),
     (["unfold", "missing.png", "--calib", str(CALIB_640), "-o", "x.png"],
      "semvo unfold: error: missing.png: image file not found"),

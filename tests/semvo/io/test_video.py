@@ -110,6 +110,12 @@ def test_bad_input_is_one_line_exit_1(sample_video, tmp_path, capsys, make_input
     assert message in err and len(err.strip().splitlines()) == 1
 
 
+def test_a_video_given_as_a_sequence_is_pointed_to_from_video(sample_video, capsys):
+    assert main(["run", str(sample_video)]) == 1
+    err = capsys.readouterr().err
+    assert "a file, not a sequence folder: convert the video with `semvo from-video" in err
+
+
 def test_the_command_writes_a_sequence_that_runs(sample_video, tmp_path, capsys):
     out = tmp_path / "seq"
     assert main(["-q", "from-video", str(sample_video), str(out), "--calib", str(SAMPLE / "calib.yaml")]) == 0
