@@ -81,8 +81,8 @@ def video_to_sequence(
             shutil.copyfile(mask_path, out_dir / "mask.png")
         nominal_rate = rate_hz or (video_fps if video_fps > 0 else 0.0)
         meta = {"name": video_path.stem, "rate_hz": float(nominal_rate / every) if nominal_rate else 10.0,
-                "description": f"converted from {video_path.name} by semvo from-video (every {every}. frame "
-                               f"from {start_s:g} s)"}
+                "description": f"converted from {video_path.name} by semvo from-video (1 frame in {every}, "
+                               f"from {start_s:g} s of video time on)"}
         (out_dir / "meta.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
         total = None
         if frame_count > 0:
