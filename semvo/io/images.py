@@ -30,6 +30,33 @@ def read_image(path: str | Path) -> np.ndarray:
     return image
 
 
+JPEG_QUALITY = 95
+"""Quality of the JPEG frames semvo writes (simulated runs, converted videos)."""
+FRAME_PNG_COMPRESSION = 1  # frames as PNG: the fastest compression
+FRAME_FOLDERS = ("images", "semantics", "depth", "panoramas", "panorama_labels")
+"""A sequence folder's per-frame folders, files named by frame number (000123.png)."""
+
+
+def frame_write_params(path: str | Path, jpeg_quality: int = JPEG_QUALITY) -> list[int]:
+    """cv2.imwrite parameters for a frame image: JPEG of `jpeg_quality` for a .jpg path, else PNG
+    at the fastest compression."""
+    if Path(path).suffix == ".jpg":
+        return [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)]
+    return [cv2.IMWRITE_PNG_COMPRESSION, FRAME_PNG_COMPRESSION]
+
+
+def discard_frames_from(out_dir: str | Path, count: int) -> None:
+    """Delete the per-frame files (`FRAME_FOLDERS`) of frames `count`, `count + 1`, ...: written
+    but never recorded in times.txt (an interrupted run), so the folder stays a valid sequence."""
+    for folder in FRAME_FOLDERS:
+        directory = Path(out_dir) / folder
+        if not directory.is_dir():
+            continue
+        for path in directory.iterdir():
+            if path.stem.isdigit() and int(path.stem) >= count:
+                path.unlink()
+
+
 def write_image(path: str | Path, image: np.ndarray) -> None:
     """Write a uint8 grey or RGB image (PNG or JPEG by suffix)."""
     path = Path(path)

@@ -20,8 +20,7 @@ import yaml
 
 from semvo.camera import load_calibration, save_calibration
 from semvo.errors import SequenceError
-
-JPEG_QUALITY = 95
+from semvo.io.images import discard_frames_from, frame_write_params, read_image
 
 
 def video_to_sequence(
@@ -106,7 +105,7 @@ def video_to_sequence(
                     if max_frames is not None and written >= max_frames:
                         break
             finally:
-                _discard_images_from(out_dir / "images", written)
+                discard_frames_from(out_dir, written)
     finally:
         capture.release()
     if written == 0:
@@ -158,24 +157,14 @@ def _decoded_frames(capture: cv2.VideoCapture):
 
 
 def _write_frame(path: Path, image_bgr: np.ndarray) -> None:
-    jpeg = path.suffix == ".jpg"
-    params = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY] if jpeg else [cv2.IMWRITE_PNG_COMPRESSION, 1]
-    if not cv2.imwrite(str(path), image_bgr, params):
+    if not cv2.imwrite(str(path), image_bgr, frame_write_params(path)):
         raise SequenceError(f"{path}: cannot write the image")
 
 
 def _read_mask(mask_path: str | Path, width: int, height: int) -> np.ndarray:
-    mask = cv2.imread(str(mask_path), cv2.IMREAD_GRAYSCALE)
-    if mask is None:
-        raise SequenceError(f"{mask_path}: mask not found or not an image")
-    if mask.shape != (height, width):
+    mask = read_image(mask_path)
+    if mask.shape[:2] != (height, width):
         raise SequenceError(f"{mask_path}: mask is {mask.shape[1]}x{mask.shape[0]}, "
                             f"the camera {width}x{height}")
     return mask
 
-
-def _discard_images_from(images_dir: Path, count: int) -> None:
-    """Delete images numbered `count` and later: written, but without their times.txt line."""
-    for path in images_dir.iterdir():
-        if path.stem.isdigit() and int(path.stem) >= count:
-            path.unlink()

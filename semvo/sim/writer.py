@@ -2,8 +2,9 @@
 
 `SequenceWriter` writes calib.yaml and meta.yaml first and then appends one times.txt and one
 groundtruth.txt line per frame, flushed, once that frame's files are on disk (`write_frame_files`,
-which may run in another process). `discard_frames_from` removes the files of frames that never
-got their lines (an interrupted run), so what remains is a valid, shorter sequence.
+which may run in another process). `discard_frames_from` (semvo.io.images) removes the files of
+frames that never got their lines (an interrupted run), so what remains is a valid, shorter
+sequence.
 """
 
 from __future__ import annotations
@@ -16,20 +17,14 @@ import yaml
 
 from semvo.camera import Camera, Panorama, save_calibration
 from semvo.classes import ClassTable
-from semvo.io.images import write_depth, write_labels
+from semvo.io.images import JPEG_QUALITY, discard_frames_from, frame_write_params, write_depth, write_labels
 from semvo.io.trajectory import format_tum_line
-
-JPEG_QUALITY = 95
-PNG_COMPRESSION = 1  # images: fastest
-FRAME_FOLDERS = ("images", "semantics", "depth", "panoramas", "panorama_labels")
 
 
 def write_rgb(path: Path, image: np.ndarray, jpeg_quality: int = JPEG_QUALITY) -> None:
     """An RGB uint8 image as JPEG (of `jpeg_quality`) or PNG, by the suffix of `path`."""
     bgr = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    params = ([cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)] if path.suffix == ".jpg"
-              else [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
-    if not cv2.imwrite(str(path), bgr, params):
+    if not cv2.imwrite(str(path), bgr, frame_write_params(path, jpeg_quality)):
         raise OSError(f"{path}: cannot write the image")
 
 
@@ -97,13 +92,3 @@ class SequenceWriter:
         self._groundtruth.close()
         discard_frames_from(self.out_dir, self.frames_written)
 
-
-def discard_frames_from(out_dir: Path, count: int) -> None:
-    """Delete the per-frame files of frames `count`, `count + 1`, ... (rendered, not recorded)."""
-    for folder in FRAME_FOLDERS:
-        directory = Path(out_dir) / folder
-        if not directory.is_dir():
-            continue
-        for path in directory.iterdir():
-            if path.stem.isdigit() and int(path.stem) >= count:
-                path.unlink()
