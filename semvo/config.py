@@ -166,6 +166,17 @@ class KeyframeConfig:
     0.067 m/s (landmarks one keyframe sees have a depth the adjustment cannot fix). 2 against
     1: +2% [-3%, +8%] (RANSAC seed 0, in a version that re-posed by RANSAC on every landmark)."""
 
+    refine_first_baseline: bool = True
+    """While a segment's first keyframe is in the window (its first `window_size` keyframes),
+    hold only that keyframe fixed and the first baseline's length (a range factor: the scale),
+    so that the second keyframe's pose, which the two-view geometry gave, is refined with the
+    later keyframes' views instead of holding the gauge as it is; the frames seen while
+    initialising are blended between the two (`frame_poses`), so its moves are no step into
+    it. A first baseline taken in a turn among moving agents (simulated campus-dynamic seed
+    206: 4 deg a frame, 4-8% of the image moving) came out 15% short against the map after it,
+    and with the gate on its frames were posed unevenly: velocity error std 0.042 m/s with
+    `--semantics gt`, now 0.024 (README). No effect with `fixed_window_keyframes` >= 2."""
+
     adjust_delay_frames: int = 6
     """Frames tracked after a new keyframe before its window bundle adjustment takes effect. 0:
     at once, before the next frame. With more, `semvo run` solves it in a worker process while

@@ -452,6 +452,11 @@ class Odometry:
         resectioned = self._resection_pending(segment, [p for p in self._pending[:-1] if p is not reference])
         if self.config.init.adjust_with_waiting_frames and resectioned:
             self._adjust_initial_map(segment, resectioned)
+        if self.config.keyframes.refine_first_baseline:
+            # The waiting frames agree with both initial keyframes now: later moves of the
+            # second one are spread over them (frame_poses) instead of a step into it.
+            first, second = segment.keyframes[0], segment.keyframes[1]
+            second.T_kf_previous = invert_transform(second.T_seg_cam) @ first.T_seg_cam
         self._remember(segment, segment.keyframes[1].t, segment.keyframes[1].T_seg_cam)
         self._pending = []
         self._since_keyframe, self._intervals = [], []
@@ -1030,7 +1035,9 @@ def window_problem(
     are final (already in the pose graph) and held fixed, with the window's oldest
     `fixed_window_keyframes`; at least two keyframes are always fixed (the gauge). Anchors tie
     the window's scale to the map's longer history through the landmarks they share, instead
-    of the one baseline between two fixed window keyframes.
+    of the one baseline between two fixed window keyframes. With `refine_first_baseline`, a
+    segment's first windows hold only its first keyframe and the first baseline's length
+    (`scale_pair`) instead.
 
     Returns (problem, anchors, window), poses in the segment frame.
     """
@@ -1051,11 +1058,15 @@ def window_problem(
         for track_id, bearing in kf.observations.items()
         if track_id in landmark_ids
     ]
+    scale_pair = None
+    if config.refine_first_baseline and config.fixed_window_keyframes < 2 and start == 0 and len(window) >= 2:
+        held_in_window, scale_pair = 1, (window[0].kf_id, window[1].kf_id)
     problem = WindowProblem(
         poses_T_world_cam={kf.kf_id: kf.T_seg_cam for kf in (*anchors, *window)},
         fixed_keyframes={kf.kf_id for kf in (*anchors, *window[:held_in_window])},
         points_world={i: segment.points_seg[i] for i in landmark_ids},
         observations=observations,
+        scale_pair=scale_pair,
         linearized_keyframes={kf.kf_id for kf in anchors} if config.linearize_anchors else set(),
     )
     return problem, anchors, window

@@ -124,6 +124,37 @@ def test_window_problem_holds_anchors_fixed_with_their_views_of_window_landmarks
     assert anchors == [] and problem.fixed_keyframes == {8, 9}
 
 
+@pytest.mark.parametrize("refine", [False, True])
+def test_first_windows_can_refine_the_second_keyframe_on_its_baseline_sphere(refine):
+    """The two-view estimate put the second keyframe 8 deg off its true direction from the
+    first (the baseline's length right): with `refine_first_baseline` the segment's first
+    windows hold only the first keyframe and that length, and the later keyframes' views of
+    the map move the second keyframe back; without it both stay fixed, the error with them."""
+    segment, _ = _straight_run_segment(np.random.default_rng(3), 5)
+    second = segment.keyframes[1]
+    truth = second.T_seg_cam.copy()
+    second.T_seg_cam = second.T_seg_cam.copy()
+    second.T_seg_cam[:3, 3] = so3_exp(np.array([0.0, 0.0, np.deg2rad(8.0)])) @ truth[:3, 3]
+    config = KeyframeConfig(window_size=6, refine_first_baseline=refine)
+    problem, anchors, _ = window_problem(segment, config)
+    assert anchors == []
+    assert problem.fixed_keyframes == ({0} if refine else {0, 1})
+    assert problem.scale_pair == ((0, 1) if refine else None)
+    result = optimize_window(problem, WindowConfig(max_iterations=30, relative_error_tol=1e-8))
+    assert result.ok
+    error = np.linalg.norm(result.poses_T_world_cam[1][:3, 3] - truth[:3, 3])
+    length = np.linalg.norm(result.poses_T_world_cam[1][:3, 3])
+    if refine:
+        assert error < 1e-3 and abs(length - 0.3) < 1e-3, (error, length)
+    else:
+        assert error > 0.04, error
+    # Once the first keyframe is an anchor, the usual gauge holds again.
+    segment, _ = _straight_run_segment(np.random.default_rng(3), 9)
+    problem, anchors, window = window_problem(segment, config)
+    assert len(anchors) == 3 and problem.scale_pair is None
+    assert problem.fixed_keyframes == {0, 1, 2, window[0].kf_id}
+
+
 @pytest.mark.parametrize(
     "anchor_keyframes, linearize, points_drifted",
     [(0, False, False), (8, False, True), (8, True, False)],
