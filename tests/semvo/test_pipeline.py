@@ -93,6 +93,30 @@ def test_frames_prepared_in_the_decoding_thread_give_the_same_trajectory(cylinde
     assert np.array_equal(alone.poses_T_world_cam, prepared.poses_T_world_cam)
 
 
+def test_first_windows_move_the_second_keyframe_on_its_baseline_sphere(cylinder_sequence):
+    """With `refine_first_baseline` the second keyframe leaves its two-view pose but keeps the
+    unit baseline (the segment's scale), and the frames before it are blended towards it
+    (`T_kf_previous`); without, the first windows hold it where the two-view geometry put it."""
+    sequence = Sequence(cylinder_sequence)
+    second_keyframes = {}
+    for refine in (False, True):
+        config = make_config()
+        config = dataclasses.replace(
+            config, keyframes=dataclasses.replace(config.keyframes, refine_first_baseline=refine)
+        )
+        odometry = Odometry(config, sequence.camera)
+        for frame in sequence:
+            odometry.step(frame)
+        odometry.flush()
+        first, second = odometry.segments[0].keyframes[:2]
+        assert np.allclose(first.T_seg_cam, np.eye(4))
+        assert np.linalg.norm(second.T_seg_cam[:3, 3]) == pytest.approx(1.0, abs=1e-3)
+        assert (second.T_kf_previous is not None) == refine
+        second_keyframes[refine] = second.T_seg_cam
+    moved = np.linalg.norm(second_keyframes[True][:3, 3] - second_keyframes[False][:3, 3])
+    assert moved > 1e-3, moved
+
+
 def _straight_run_segment(rng, keyframes: int, step_m: float = 0.3) -> tuple[Segment, np.ndarray]:
     """A segment of keyframes along +x (exact poses) seeing 150 landmarks; also the true points."""
     points = np.column_stack(
