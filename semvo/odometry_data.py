@@ -87,7 +87,12 @@ class Keyframe:
     """The previous keyframe's pose in this keyframe's frame with which the frames tracked in
     between agree: as optimised by this keyframe's first bundle adjustment when those frames
     were posed again against its map (`KeyframeConfig.repose_intervals`), else as tracked before it;
-    None for a segment's initial keyframes."""
+    for a segment's second keyframe, as the initialisation left it (`refine_first_baseline`);
+    None for its first keyframe (and its second without that option)."""
+
+    def agree_with(self, previous: Keyframe) -> None:
+        """Set `T_kf_previous` from both keyframes' poses as they are now."""
+        self.T_kf_previous = invert_transform(self.T_seg_cam) @ previous.T_seg_cam
 
 
 @dataclass

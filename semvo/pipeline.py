@@ -455,8 +455,7 @@ class Odometry:
         if self.config.keyframes.refine_first_baseline:
             # The waiting frames agree with both initial keyframes now: later moves of the
             # second one are spread over them (frame_poses) instead of a step into it.
-            first, second = segment.keyframes[0], segment.keyframes[1]
-            second.T_kf_previous = invert_transform(second.T_seg_cam) @ first.T_seg_cam
+            segment.keyframes[1].agree_with(segment.keyframes[0])
         self._remember(segment, segment.keyframes[1].t, segment.keyframes[1].T_seg_cam)
         self._pending = []
         self._since_keyframe, self._intervals = [], []
@@ -666,7 +665,7 @@ class Odometry:
             T_seg_cam = _attached_pose(last, segment.frames[-1][3])
         self._triangulate_new(segment, ids, bearings, T_seg_cam)
         keyframe = self._add_keyframe(segment, frame.index, frame.t, T_seg_cam, ids, bearings)
-        keyframe.T_kf_previous = invert_transform(T_seg_cam) @ last.T_seg_cam
+        keyframe.agree_with(last)
         # The frame itself is now the keyframe: re-attach it with an identity offset.
         segment.frames[-1] = (frame.index, frame.t, keyframe.kf_id, np.eye(4))
         self._intervals.append((last, keyframe, self._since_keyframe[:-1]))
@@ -830,7 +829,7 @@ class Odometry:
                 T_seg_cam = previous.T_seg_cam @ segment.frames[item.position][3]
                 reposing.add(item.position, item.bearings[use][mapped], points, T_seg_cam,
                              previous.T_seg_cam, since=False)
-            keyframe.T_kf_previous = invert_transform(keyframe.T_seg_cam) @ previous.T_seg_cam
+            keyframe.agree_with(previous)
 
     def _repose_min_inliers(self) -> int:
         return max(self.config.tracking.min_inliers, 4)

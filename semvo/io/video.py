@@ -167,4 +167,3 @@ def _read_mask(mask_path: str | Path, width: int, height: int) -> np.ndarray:
         raise SequenceError(f"{mask_path}: mask is {mask.shape[1]}x{mask.shape[0]}, "
                             f"the camera {width}x{height}")
     return mask
-

@@ -91,4 +91,3 @@ class SequenceWriter:
         self._times.close()
         self._groundtruth.close()
         discard_frames_from(self.out_dir, self.frames_written)
-
