@@ -215,7 +215,8 @@ class Odometry:
     # --- the stream ---------------------------------------------------------------------------
     def prepare(self, frame: Frame) -> PreparedImage:
         """The work on `frame.image` that needs no odometry state (grey, filled surround, polar
-        image): `step` uses `frame.prepared` when it holds this. Thread-safe, so the decoding
+        image, the rotation from the frame prepared before): `step` uses `frame.prepared` when
+        it holds this. Thread-safe when one thread prepares the frames in order, so the decoding
         thread can do it ahead (`prefetch_frames(..., prepare=odometry.prepare)`)."""
         return self.tracker.prepare(frame.image)
 

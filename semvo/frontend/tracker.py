@@ -155,6 +155,10 @@ class PreparedImage:
     """`grey` as the appearance check sees it (smoothed when `ncc_blur_sigma_px` > 0)."""
     polar: np.ndarray | None
     """The polar image of the annulus for the rotation measurement (cameras with a centre)."""
+    rotation: tuple[np.ndarray, float, float] | None = None
+    """(previous polar image, angle in degrees, peak response): the rotation from the image
+    prepared before this one, measured by `prepare`. `track` uses it only when that previous
+    polar image is the one it tracks from; else it measures again (same numbers)."""
 
 
 # Side of the tiles `FeatureTracker.find` runs KLT on, pixels: the KLT window at one pyramid
@@ -206,6 +210,7 @@ class FeatureTracker:
         if centre is not None and annulus is not None and self.config.derotate_min_deg > 0:
             self._rotation = ImageRotation(centre, annulus[0], annulus[1])
         self._polar: np.ndarray | None = None
+        self._prepared_polar: np.ndarray | None = None  # prepare's previous polar image
 
     @property
     def tracks(self) -> Tracks:
@@ -213,11 +218,18 @@ class FeatureTracker:
         return self._tracks
 
     def prepare(self, image: np.ndarray) -> PreparedImage:
-        """The work of `track` that depends on the image alone (grey, filled surround, polar
-        image); safe to call from another thread while this tracker tracks."""
+        """The work of `track` that depends on the images alone (grey, filled surround, polar
+        image, the rotation from the image prepared before); safe to call from another thread
+        while this tracker tracks, as long as one thread prepares the frames, in order."""
         grey = self._grey_image(image)
-        polar = self._rotation.polar(grey) if self._rotation is not None else None
-        return PreparedImage(grey, self._appearance_image(grey), polar)
+        polar, rotation = None, None
+        if self._rotation is not None:
+            polar = self._rotation.polar(grey)
+            previous = self._prepared_polar
+            if previous is not None:
+                rotation = (previous, *self._rotation.between(previous, polar))
+            self._prepared_polar = polar
+        return PreparedImage(grey, self._appearance_image(grey), polar, rotation)
 
     def track(self, image: np.ndarray | PreparedImage, predicted_pixels: np.ndarray | None = None,
               avoid: np.ndarray | None = None) -> Tracks:
@@ -248,7 +260,10 @@ class FeatureTracker:
             self.lost_ids = np.zeros(0, dtype=np.int64)
         else:
             if polar is not None and self._polar is not None:
-                angle, response = self._rotation.between(self._polar, polar)
+                if prepared.rotation is not None and prepared.rotation[0] is self._polar:
+                    angle, response = prepared.rotation[1:]  # measured ahead, by `prepare`
+                else:
+                    angle, response = self._rotation.between(self._polar, polar)
                 if response >= self.config.derotate_min_response:
                     self.rotation_deg = angle
             self._tracks = self._advance(self._grey, grey, ncc_image, predicted_pixels, frame)

@@ -190,7 +190,24 @@ def test_prepared_images_track_like_raw_ones(pal_camera, scenes, turn_deg):
         from_prepared = prepared.track(preparer.prepare(image))
         np.testing.assert_array_equal(from_raw.ids, from_prepared.ids)
         np.testing.assert_array_equal(from_raw.pixels, from_prepared.pixels)
+        assert prepared.rotation_deg == raw.rotation_deg
     assert len(from_raw) > 50 and abs(raw.rotation_deg) == pytest.approx(turn_deg, abs=0.5)
+
+
+def test_rotation_measured_ahead_only_from_the_image_tracked_before(pal_camera, scenes):
+    """`prepare` measures the rotation from the image prepared before; a frame prepared but
+    never tracked must not lend its rotation: the tracker then measures from its own
+    previous image."""
+    texture = scenes.make_texture(seed=6)
+    images = [scenes.masked(scenes.warp(texture, 3.0 * k, (k, 0.5 * k))[0], pal_camera)
+              for k in range(3)]
+    preparer, tracker = (FeatureTracker(pal_camera, DETECTOR, CONFIG) for _ in range(2))
+    prepared = [preparer.prepare(image) for image in images]
+    assert prepared[0].rotation is None
+    assert abs(prepared[1].rotation[1]) == pytest.approx(3.0, abs=0.5)
+    tracker.track(prepared[0])
+    tracker.track(prepared[2])  # frame 1 skipped: its measurement (from frame 1) is not used
+    assert abs(tracker.rotation_deg) == pytest.approx(6.0, abs=0.5)
 
 
 def test_rgb_images_and_wrong_sizes(pal_camera, scenes):
