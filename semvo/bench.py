@@ -1,8 +1,9 @@
 """Runs over suites: `semvo compare` (with vs without semantics) and `semvo bench` (eval/RESULTS.md).
 
 compare: every sequence is run without semantics and with each part of the semantic gate
-(consistency only, class policy only, both), or existing run folders are taken as they are;
-eval/ computes the metrics; DIR/report.md, DIR/metrics.json and DIR/plots/*.png are written.
+(consistency only, class policy only, both), once per RANSAC seed, or existing run folders are
+taken as they are; eval/ computes the metrics; DIR/report.md, DIR/metrics.json and
+DIR/plots/*.png are written.
 """
 
 from __future__ import annotations
@@ -65,15 +66,43 @@ def _run_metrics(run_dir: Path, groundtruth: Path | None, summary: dict) -> dict
     return metrics
 
 
-def _variant_of(summary_path: Path) -> str:
+def _variant_and_seed_of(run_dir: Path) -> tuple[str, int]:
+    """The gate variant and the RANSAC seed a run folder was made with (its config.yaml)."""
     import yaml
 
-    config = yaml.safe_load((summary_path.parent / "config.yaml").read_text())
+    config = yaml.safe_load((run_dir / "config.yaml").read_text())
+    seed = int(config.get("seed", 0))
     semantics = config["semantics"]
     if semantics["mode"] == "none":
-        return "none"
+        return "none", seed
     parts = (semantics["gate"]["consistency"], semantics["gate"]["class_policy"])
-    return next((name for name, gate_parts in GATE_PARTS.items() if gate_parts == parts), "none")
+    return next((name for name, gate_parts in GATE_PARTS.items() if gate_parts == parts), "none"), seed
+
+
+def run_folder_name(sequence_name: str, variant: str, ransac_seed: int) -> str:
+    """`NAME-VARIANT` for RANSAC seed 0, `NAME-VARIANT-ransacS` for another seed S."""
+    return f"{sequence_name}-{variant}" + (f"-ransac{ransac_seed}" if ransac_seed else "")
+
+
+def _averaged_runs(by_seed: dict[int, dict]) -> dict:
+    """One variant's metrics over its runs (`by_seed`: {RANSAC seed: metrics}): every report and
+    paired figure averaged over the seeds (None when a seed lacks it), `run_dir` of the lowest
+    seed (the one plotted), and `ransac_seeds` / `runs` holding each run's own figures."""
+    seeds = sorted(by_seed)
+    keys = {key for key, _, _ in REPORT_METRICS} | {key for key, _ in PAIRED_METRICS}
+    averaged = {}
+    for key in sorted(keys):
+        values = [by_seed[seed].get(key) for seed in seeds]
+        averaged[key] = None if any(v is None for v in values) else float(np.mean(values))
+    averaged["run_dir"] = by_seed[seeds[0]].get("run_dir")
+    averaged["ransac_seeds"] = seeds
+    averaged["runs"] = {str(seed): by_seed[seed] for seed in seeds}
+    return averaged
+
+
+COMPARE_RANSAC_SEEDS = (0, 1)
+"""`semvo compare` runs every variant with each of these RANSAC seeds by default: the change
+that the seed alone makes to `none` is the yardstick of every other change in the report."""
 
 
 def compare(
@@ -83,14 +112,19 @@ def compare(
     preset: str = "default",
     semantics_dir: str | None = None,
     quiet: bool = False,
+    ransac_seeds: tuple[int, ...] = COMPARE_RANSAC_SEEDS,
 ) -> dict:
-    """Run (or collect) the variants of every input; write report.md, metrics.json and plots."""
+    """Run (or collect) the variants of every input, each once per RANSAC seed (the odometry's
+    `seed`; collected run folders keep the seed they ran with); write report.md, metrics.json
+    and plots. A sequence's figures are averaged over its seeds."""
     from eval.plots import plot_comparison
 
+    if not ransac_seeds or len(set(ransac_seeds)) != len(ransac_seeds):
+        raise SemvoError(f"need distinct RANSAC seeds, got {list(ransac_seeds)}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     base = make_config(preset)
-    results: dict[str, dict[str, dict]] = {}
+    by_seed: dict[str, dict[str, dict[int, dict]]] = {}  # sequence -> variant -> seed -> metrics
     groundtruths: dict[str, Path] = {}
     for path in inputs:
         path = Path(path)
@@ -100,7 +134,8 @@ def compare(
             name = Sequence(sequence_path).name if sequence_path.is_dir() else sequence_path.name
             groundtruth = sequence_path / "groundtruth.txt"
             groundtruths[name] = groundtruth
-            results.setdefault(name, {})[_variant_of(path / "summary.json")] = _run_metrics(
+            variant, seed = _variant_and_seed_of(path)
+            by_seed.setdefault(name, {}).setdefault(variant, {})[seed] = _run_metrics(
                 path, groundtruth if groundtruth.is_file() else None, summary
             )
             continue
@@ -109,12 +144,17 @@ def compare(
             raise SemvoError(f"{path}: compare needs ground truth (groundtruth.txt) to measure accuracy")
         groundtruths[sequence.name] = sequence.path / "groundtruth.txt"
         for variant in VARIANTS:
-            run_dir = out_dir / "runs" / f"{sequence.name}-{variant}"
             config = variant_config(base, variant, mode, semantics_dir)
-            summary = run_sequence(sequence, config, run_dir, quiet=quiet)
-            results.setdefault(sequence.name, {})[variant] = _run_metrics(
-                run_dir, groundtruths[sequence.name], summary
-            )
+            for seed in ransac_seeds:
+                run_dir = out_dir / "runs" / run_folder_name(sequence.name, variant, seed)
+                summary = run_sequence(sequence, dataclasses.replace(config, seed=seed), run_dir, quiet=quiet)
+                by_seed.setdefault(sequence.name, {}).setdefault(variant, {})[seed] = _run_metrics(
+                    run_dir, groundtruths[sequence.name], summary
+                )
+    results = {
+        name: {variant: _averaged_runs(runs[variant]) for variant in sorted(runs, key=VARIANTS.index)}
+        for name, runs in by_seed.items()
+    }
     plotted = set()
     for name, runs in results.items():
         if "none" in runs and "both" in runs and groundtruths[name].is_file():
@@ -168,10 +208,25 @@ def _table(runs: dict[str, dict]) -> list[str]:
                 + " | ".join(_change(runs[variant].get(k), runs["none"].get(k)) for k, _, _ in REPORT_METRICS)
                 + " |"
             )
+        lines += _chance_rows(runs["none"])
     return lines
 
 
+def _chance_rows(none: dict) -> list[str]:
+    """Rows `chance: none seed S vs seed S0`: what the RANSAC seed alone changes, from the
+    per-seed figures of the `none` runs (none when it ran with one seed only)."""
+    runs = none.get("runs", {})
+    seeds = sorted(runs, key=int)
+    rows = []
+    for other in seeds[1:]:
+        cells = [_change(runs[other].get(k), runs[seeds[0]].get(k)) for k, _, _ in REPORT_METRICS]
+        rows.append(f"| chance: none seed {other} vs seed {seeds[0]} | " + " | ".join(cells) + " |")
+    return rows
+
+
 def format_report(results: dict, means: dict, mode: SemanticsMode, plotted: set[str]) -> str:
+    seeds = sorted({int(seed) for runs in results.values() for metrics in runs.values()
+                    for seed in metrics.get("runs", {})})
     lines = [
         "# semvo compare: with vs without semantics",
         "",
@@ -179,8 +234,19 @@ def format_report(results: dict, means: dict, mode: SemanticsMode, plotted: set[
         "across frames only), `policy` (class policy only: dynamic classes and sky dropped), `both`.",
         "Accuracy: Sim3-aligned ATE RMSE (% of the ground-truth path length); velocity error std = std "
         "over time of |v_est - v_gt| after the alignment; velocity std per axis as in the DS-PASS paper.",
-        "",
     ]
+    if len(seeds) > 1:
+        lines.append(
+            f"Every variant ran with RANSAC seeds {', '.join(map(str, seeds))}; its figures are their mean. "
+            "The `chance` rows give what changing the seed alone does to `none`: a change between "
+            "variants no larger than that says nothing about the variants."
+        )
+    else:
+        lines.append(
+            "Every variant ran once: a change between variants may be chance (the odometry's "
+            "RANSAC draws alone can move ATE by tens of percent); `--ransac-seeds 0 1` measures that."
+        )
+    lines.append("")
     for name, runs in results.items():
         lines += [f"## {name}", ""] + _table(runs) + [""]
         if name in plotted:
@@ -189,8 +255,8 @@ def format_report(results: dict, means: dict, mode: SemanticsMode, plotted: set[
                 f"![error](plots/{name}_error.png)",
                 "",
             ]
-    lines += [f"## Mean over {len(results)} sequence(s)", ""] + _table(means) + [""]
     if len(results) >= 2:
+        lines += [f"## Mean over {len(results)} sequences", ""] + _table(means) + [""]
         lines += _paired_table(results)
     return "\n".join(lines)
 
@@ -342,8 +408,7 @@ def bench(
             config = variant_config(base, variant, SemanticsMode.GT)
             for ransac_seed in ransac_seeds:
                 config = dataclasses.replace(config, seed=ransac_seed)
-                suffix = f"-ransac{ransac_seed}" if ransac_seed else ""  # seed 0: the older cache names
-                run_dir = runs_root / f"{folder.name}-{variant}{suffix}"
+                run_dir = runs_root / run_folder_name(folder.name, variant, ransac_seed)
                 summary = run_sequence(sequence, config, run_dir, quiet=quiet)
                 rows.append({**summary, "sequence": folder.name, "variant": variant, "dynamic": dynamic,
                              "ransac_seed": ransac_seed})

@@ -194,6 +194,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     compare.add_argument("--semantics-dir", type=Path, help="label PNGs for --semantics files")
     compare.add_argument("--preset", default="default", help="configuration preset of every run")
+    compare.add_argument(
+        "--ransac-seeds",
+        type=int,
+        nargs="+",
+        default=[0, 1],
+        metavar="SEED",
+        help="run every variant once per RANSAC seed and average; with 2 or more the report shows "
+        "what the seed alone changes, the yardstick for every other change (default: 0 1)",
+    )
 
     bench = command(
         "bench",

@@ -150,6 +150,7 @@ def compare(args: argparse.Namespace, quiet: bool = False) -> int:
         args.preset,
         str(args.semantics_dir) if args.semantics_dir else None,
         quiet=quiet,
+        ransac_seeds=tuple(args.ransac_seeds),
     )
     print(f"wrote {args.out / 'report.md'}, {args.out / 'metrics.json'} and {args.out / 'plots'}/")
     print((args.out / "report.md").read_text())

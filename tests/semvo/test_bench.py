@@ -37,14 +37,21 @@ def test_compare_writes_report_metrics_and_plots(tmp_path):
     runs = metrics["sequences"]["campus-dynamic-1"]
     assert set(runs) == {"none", "consistency", "policy", "both"}
     assert runs["none"]["semantic_rejection_rate"] == 0 and runs["both"]["semantic_rejection_rate"] > 0
+    # two RANSAC seeds by default: the figures are their mean, and the seed's own effect is shown
+    assert runs["both"]["ransac_seeds"] == [0, 1]
+    seed_ates = [runs["both"]["runs"][seed]["ape_trans_rmse"] for seed in ("0", "1")]
+    assert runs["both"]["ape_trans_rmse"] == pytest.approx(sum(seed_ates) / 2)
+    assert (tmp_path / "cmp" / "runs" / "campus-dynamic-1-none-ransac1" / "summary.json").is_file()
     report = (tmp_path / "cmp" / "report.md").read_text()
-    assert "change both vs none" in report and "## Mean over 1 sequence(s)" in report
+    assert "change both vs none" in report and "| chance: none seed 1 vs seed 0 |" in report
+    assert "## Mean over" not in report  # one sequence: its table is the mean
     for kind in ("topview", "velocity", "error"):
         assert (tmp_path / "cmp" / "plots" / f"campus-dynamic-1_{kind}.png").stat().st_size > 1000
     again = semvo("compare", *(tmp_path / "cmp" / "runs").iterdir(), "--out", tmp_path / "collected", "-q")
     assert again.returncode == 0, again.stderr
     collected = json.loads((tmp_path / "collected" / "metrics.json").read_text())["sequences"]
     assert collected["campus-dynamic-1"]["both"]["ape_trans_rmse"] == runs["both"]["ape_trans_rmse"]
+    assert collected["campus-dynamic-1"]["both"]["ransac_seeds"] == [0, 1]
 
 
 @pytest.mark.shared_data
@@ -96,6 +103,28 @@ def test_compare_report_over_several_sequences_gives_paired_intervals():
     assert "| both | -50.0% [-50%, -50%] | n/a |" in report  # a missing figure gives no interval
     single = {"a": results["a"]}
     assert "paired bootstrap" not in format_report(single, _means(single), SemanticsMode.GT, set())
+
+
+def test_compare_report_shows_what_the_ransac_seed_alone_changes():
+    """With two seeds a sequence's table gives each variant's seed mean and a `chance` row
+    (none, seed 1 against seed 0); with one seed the report says that a change may be chance."""
+    from semvo.bench import _averaged_runs, format_report
+    from semvo.config import SemanticsMode
+
+    def metrics(ate):
+        return {"ape_trans_rmse_pct": ate, "velocity_err_std": 0.02, "run_dir": f"run-{ate}"}
+
+    runs = {"none": _averaged_runs({0: metrics(0.2), 1: metrics(0.3)}),
+            "both": _averaged_runs({0: metrics(0.1), 1: metrics(0.15)})}
+    assert runs["none"]["ape_trans_rmse_pct"] == pytest.approx(0.25) and runs["none"]["run_dir"] == "run-0.2"
+    report = format_report({"a": runs}, {}, SemanticsMode.GT, set())
+    rows = {line.split(" | ")[0]: line.split(" | ") for line in report.splitlines() if line.startswith("| ")}
+    assert rows["| change both vs none"][1] == "-50.0%"  # 0.125 against 0.25
+    assert rows["| chance: none seed 1 vs seed 0"][1] == "+50.0%"
+    assert "RANSAC seeds 0, 1" in report and "## Mean over" not in report
+    single = {"a": {name: _averaged_runs({0: run["runs"]["0"]}) for name, run in runs.items()}}
+    report = format_report(single, {}, SemanticsMode.GT, set())
+    assert "chance:" not in report and "may be chance" in report
 
 
 def test_results_average_the_ransac_seeds_and_show_the_chance_control():
