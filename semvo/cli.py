@@ -39,6 +39,11 @@ def _quiet_parent() -> argparse.ArgumentParser:
     return parent
 
 
+def _add_ransac_seeds(parser: argparse.ArgumentParser, help_text: str) -> None:
+    """`--ransac-seeds SEED...` (default 0 1): the odometry's seeds to run each configuration with."""
+    parser.add_argument("--ransac-seeds", type=int, nargs="+", default=[0, 1], metavar="SEED", help=help_text)
+
+
 def build_parser() -> argparse.ArgumentParser:
     quiet = _quiet_parent()
     parser = argparse.ArgumentParser(
@@ -194,13 +199,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     compare.add_argument("--semantics-dir", type=Path, help="label PNGs for --semantics files")
     compare.add_argument("--preset", default="default", help="configuration preset of every run")
-    compare.add_argument(
-        "--ransac-seeds",
-        type=int,
-        nargs="+",
-        default=[0, 1],
-        metavar="SEED",
-        help="run every variant once per RANSAC seed and average; with 2 or more the report shows "
+    _add_ransac_seeds(
+        compare,
+        "run every variant once per RANSAC seed and average; with 2 or more the report shows "
         "what the seed alone changes, the yardstick for every other change (default: 0 1)",
     )
 
@@ -217,13 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="where simulated sequences and runs are kept (default runs/bench)",
     )
     bench.add_argument("--results", type=Path, default=Path("eval/RESULTS.md"), help="markdown file to write")
-    bench.add_argument(
-        "--ransac-seeds",
-        type=int,
-        nargs="+",
-        default=[0, 1],
-        metavar="SEED",
-        help="run every configuration once per RANSAC seed; the means average them per sequence "
+    _add_ransac_seeds(
+        bench,
+        "run every configuration once per RANSAC seed; the means average them per sequence "
         "and 2 or more also show the change chance alone makes (default: 0 1)",
     )
     bench.add_argument(
