@@ -278,6 +278,14 @@ def _paired_table(results: dict[str, dict[str, dict]]) -> list[str]:
     for variant in variants:
         cells = [_paired_change(results, variant, key) for key, _ in PAIRED_METRICS]
         lines.append(f"| {variant} | " + " | ".join(cells) + " |")
+    # The same for `none` run with another RANSAC seed: the change chance alone makes.
+    none_runs = {name: runs["none"].get("runs", {}) for name, runs in results.items() if "none" in runs}
+    seeds = sorted({seed for per_seed in none_runs.values() for seed in per_seed}, key=int)
+    for other in seeds[1:]:
+        chance = {name: {"none": per_seed[seeds[0]], "other": per_seed[other]}
+                  for name, per_seed in none_runs.items() if seeds[0] in per_seed and other in per_seed}
+        cells = [_paired_change(chance, "other", key) for key, _ in PAIRED_METRICS]
+        lines.append(f"| chance: none seed {other} vs seed {seeds[0]} | " + " | ".join(cells) + " |")
     return lines + [""]
 
 

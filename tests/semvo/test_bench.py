@@ -108,7 +108,7 @@ def test_compare_report_over_several_sequences_gives_paired_intervals():
 def test_compare_report_shows_what_the_ransac_seed_alone_changes():
     """With two seeds a sequence's table gives each variant's seed mean and a `chance` row
     (none, seed 1 against seed 0); with one seed the report says that a change may be chance."""
-    from semvo.bench import _averaged_runs, format_report
+    from semvo.bench import _averaged_runs, _means, format_report
     from semvo.config import SemanticsMode
 
     def metrics(ate):
@@ -122,6 +122,13 @@ def test_compare_report_shows_what_the_ransac_seed_alone_changes():
     assert rows["| change both vs none"][1] == "-50.0%"  # 0.125 against 0.25
     assert rows["| chance: none seed 1 vs seed 0"][1] == "+50.0%"
     assert "RANSAC seeds 0, 1" in report and "## Mean over" not in report
+    # over two sequences the mean's paired table has the chance row too
+    other = {"none": _averaged_runs({0: metrics(0.4), 1: metrics(0.6)}),
+             "both": _averaged_runs({0: metrics(0.2), 1: metrics(0.3)})}
+    report = format_report({"a": runs, "b": other}, _means({"a": runs, "b": other}), SemanticsMode.GT, set())
+    paired = report[report.index("paired bootstrap interval over the sequences"):]
+    assert "| both | -50.0% [-50%, -50%] |" in paired
+    assert "| chance: none seed 1 vs seed 0 | +50.0% [+50%, +50%] |" in paired
     single = {"a": {name: _averaged_runs({0: run["runs"]["0"]}) for name, run in runs.items()}}
     report = format_report(single, {}, SemanticsMode.GT, set())
     assert "chance:" not in report and "may be chance" in report
