@@ -281,12 +281,21 @@ def _paired_table(results: dict[str, dict[str, dict]]) -> list[str]:
     # The same for `none` run with another RANSAC seed: the change chance alone makes.
     none_runs = {name: runs["none"].get("runs", {}) for name, runs in results.items() if "none" in runs}
     seeds = sorted({seed for per_seed in none_runs.values() for seed in per_seed}, key=int)
-    for other in seeds[1:]:
-        chance = {name: {"none": per_seed[seeds[0]], "other": per_seed[other]}
-                  for name, per_seed in none_runs.items() if seeds[0] in per_seed and other in per_seed}
-        cells = [_paired_change(chance, "other", key) for key, _ in PAIRED_METRICS]
+    for other, cells in _paired_chance(none_runs, seeds):
         lines.append(f"| chance: none seed {other} vs seed {seeds[0]} | " + " | ".join(cells) + " |")
     return lines + [""]
+
+
+def _paired_chance(none_by_seed: dict[str, dict], seeds: list) -> list[tuple[object, list[str]]]:
+    """For each of `seeds` after the first: (that seed, the change of the mean of `none` run with
+    it against the first seed, per PAIRED_METRICS, with its paired interval over the sequences
+    of `none_by_seed` ({sequence: {seed: metrics}}) that ran both seeds)."""
+    changes = []
+    for other in seeds[1:]:
+        chance = {name: {"none": per_seed[seeds[0]], "other": per_seed[other]}
+                  for name, per_seed in none_by_seed.items() if seeds[0] in per_seed and other in per_seed}
+        changes.append((other, [_paired_change(chance, "other", key) for key, _ in PAIRED_METRICS]))
+    return changes
 
 
 def git_commit(repo: Path) -> str:
@@ -490,12 +499,7 @@ def format_results(rows: list[dict]) -> str:
                 "interval over them (`eval.paired`; with this few it is too narrow, so read it as the "
                 "least uncertainty there is).",
             ]
-        for other in seeds[1:]:
-            chance = {
-                sequence: {"none": runs[seeds[0]], "other": runs[other]}
-                for sequence, runs in _none_by_seed(dynamic).items() if seeds[0] in runs and other in runs
-            }
-            cells = [_paired_change(chance, "other", key) for key, _ in PAIRED_METRICS]
+        for other, cells in _paired_chance(_none_by_seed(dynamic), seeds):
             lines += [
                 "",
                 f"Chance alone: `none` with RANSAC seed {other} against seed {seeds[0]} changes the mean ATE "
