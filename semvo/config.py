@@ -15,6 +15,22 @@ from semvo.config_io import ConfigError, update
 from semvo.frontend import DetectorConfig, SemanticGateConfig, TrackerConfig
 
 
+def _at_least(config, minimum: float, *names: str, why: str = "") -> None:
+    """ValueError naming the first field of `config` below `minimum` (`why`: the reason, if any)."""
+    for name in names:
+        value = getattr(config, name)
+        if not value >= minimum:
+            raise ValueError(f"{name} must be >= {minimum}{why}, got {value}")
+
+
+def _positive(config, *names: str) -> None:
+    """ValueError naming the first field of `config` that is not > 0."""
+    for name in names:
+        value = getattr(config, name)
+        if not value > 0:
+            raise ValueError(f"{name} must be > 0, got {value}")
+
+
 class SemanticsMode(StrEnum):
     """Where label maps come from: none (gate off), gt (semantics/), files, swaftnet."""
 
@@ -70,8 +86,10 @@ class InitConfig:
     -3% / +4%, within the run-to-run spread."""
 
     def __post_init__(self):
-        if self.max_references < 1:
-            raise ValueError(f"max_references must be >= 1, got {self.max_references}")
+        _at_least(self, 5, "min_tracks", "min_inliers", why=" (the essential matrix's minimal sample)")
+        _at_least(self, 4, "min_landmarks", why=" (tracking needs 4 landmarks)")
+        _at_least(self, 1, "max_wait_frames", "max_references")
+        _at_least(self, 0, "min_parallax_deg")
 
 
 @dataclass(frozen=True)
@@ -117,6 +135,9 @@ class TrackingConfig:
     `ransac_threshold_px`) of its projection."""
 
     def __post_init__(self):
+        _positive(self, "ransac_threshold_px", "reattach_speed_window_s")
+        _at_least(self, 1, "ransac_max_iterations", "max_lost_frames", "landmark_max_outlier_frames")
+        _at_least(self, 3, "min_inliers", why=" (the absolute pose's minimal sample)")
         if self.refind_max_error_px <= 0:
             raise ValueError(f"refind_max_error_px must be > 0, got {self.refind_max_error_px}")
         if self.refind_template_keyframes < 1 or self.refind_every_frames < 1:
@@ -193,6 +214,13 @@ class KeyframeConfig:
     three rounds while it was quiet (README)."""
 
     def __post_init__(self):
+        _at_least(self, 0, "min_parallax_deg", "map_every_frame_below", "anchor_keyframes",
+                  "fixed_window_keyframes")
+        _positive(self, "min_triangulation_angle_deg", "pose_graph_sigma_rot_deg", "pose_graph_sigma_trans")
+        _at_least(self, 1, "max_interval_frames")
+        _at_least(self, 2, "window_size")
+        if not 0 <= self.min_landmark_fraction <= 1:
+            raise ValueError(f"min_landmark_fraction must be in [0, 1], got {self.min_landmark_fraction}")
         if self.adjust_delay_frames < 0:
             raise ValueError(f"adjust_delay_frames must be >= 0, got {self.adjust_delay_frames}")
         if self.repose_intervals < 0:
@@ -219,6 +247,9 @@ class OdometryConfig:
     """`detector.min_distance_px` is for a 1280x960 image; scale it with the image diagonal."""
     seed: int = 0
     """Seed of every RANSAC; the same input and configuration give the same trajectory."""
+
+    def __post_init__(self):
+        _at_least(self, 0, "seed")
 
 
 GATE_PARTS: dict[str, tuple[bool, bool]] = {

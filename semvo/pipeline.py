@@ -36,6 +36,7 @@ from semvo.backend.solver import InlineSolver, Ticket
 from semvo.camera import Camera
 from semvo.classes import UNKNOWN_LABEL, ClassTable
 from semvo.config import KeyframeConfig, OdometryConfig
+from semvo.config_io import ConfigError
 from semvo.frontend import DetectorConfig, FeatureTracker, GateResult, PreparedImage, SemanticGate
 from semvo.geometry import (
     RansacOptions,
@@ -171,6 +172,9 @@ class Odometry:
         self.tracker = FeatureTracker(camera, scaled_detector(config, camera), config.tracker)
         self.gate = SemanticGate(config.semantics.gate, classes or ClassTable.load())
         threshold_deg = config.tracking.ransac_threshold_px * pixel_angle_deg(camera)
+        if not threshold_deg < 90.0:
+            raise ConfigError(f"tracking.ransac_threshold_px: {config.tracking.ransac_threshold_px} px is "
+                              f"{threshold_deg:.0f} deg on this camera; it must stay below 90 deg")
         self.ransac = RansacOptions(
             threshold_deg=threshold_deg, max_iterations=config.tracking.ransac_max_iterations
         )

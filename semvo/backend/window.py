@@ -88,6 +88,8 @@ class WindowConfig:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         if self.max_iterations < 1:
             raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations}")
+        if not self.relative_error_tol >= 0.0:
+            raise ValueError(f"relative_error_tol must be >= 0, got {self.relative_error_tol}")
 
 
 @dataclass

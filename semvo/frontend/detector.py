@@ -64,8 +64,9 @@ class DetectorConfig:
             raise ValueError(f"quality_level must be in (0, 1), got {self.quality_level}")
         if self.margin_px < 0 or self.block_size < 3 or self.block_size % 2 == 0:
             raise ValueError("margin_px must be >= 0 and block_size an odd number >= 3")
-        if min(self.azimuth_sectors, self.radial_rings, self.grid_cols, self.grid_rows) < 1:
-            raise ValueError("bucket counts must be >= 1")
+        for name in ("azimuth_sectors", "radial_rings", "grid_cols", "grid_rows"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} (a bucket count) must be >= 1, got {getattr(self, name)}")
         if not 0 <= self.detect_level <= 3:
             raise ValueError(f"detect_level must be in 0..3, got {self.detect_level}")
 

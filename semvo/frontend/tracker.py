@@ -111,6 +111,8 @@ class TrackerConfig:
             raise ValueError(f"ncc_blur_sigma_px must be >= 0, got {self.ncc_blur_sigma_px}")
         if self.derotate_min_deg < 0 or not 0 <= self.derotate_min_response <= 1:
             raise ValueError("need derotate_min_deg >= 0 and derotate_min_response in [0, 1]")
+        if not self.min_eigen >= 0:
+            raise ValueError(f"min_eigen must be >= 0, got {self.min_eigen}")
 
 
 class ImageRotation:
