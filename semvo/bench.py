@@ -21,6 +21,7 @@ from eval.paired import format_change
 from semvo.config import GATE_PARTS, OdometryConfig, SemanticsMode, make_config, with_semantics
 from semvo.errors import SemvoError
 from semvo.io import Sequence
+from semvo.io.output import OutputError, make_folder
 from semvo.runner import run_sequence
 
 VARIANTS = ("none", *GATE_PARTS)
@@ -121,8 +122,7 @@ def compare(
 
     if not ransac_seeds or len(set(ransac_seeds)) != len(ransac_seeds):
         raise SemvoError(f"need distinct RANSAC seeds, got {list(ransac_seeds)}")
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = make_folder(out_dir)
     base = make_config(preset)
     by_seed: dict[str, dict[str, dict[int, dict]]] = {}  # sequence -> variant -> seed -> metrics
     groundtruths: dict[str, Path] = {}
@@ -394,7 +394,14 @@ def bench(
     `seed`); write `results_path` (markdown) and return it."""
     if not ransac_seeds or len(set(ransac_seeds)) != len(ransac_seeds):
         raise SemvoError(f"need distinct RANSAC seeds, got {list(ransac_seeds)}")
-    cache = Path(cache)
+    if frames is not None and frames < 1:
+        raise SemvoError(f"--frames must be at least 1, got {frames}")
+    # Before the hours of running, not after: where the results go must be writable.
+    results_path = Path(results_path)
+    make_folder(results_path.parent)
+    if results_path.is_dir():
+        raise OutputError(f"{results_path}: is a folder; the results need a file name (e.g. RESULTS.md)")
+    cache = make_folder(cache)
     runs_root = cache / "runs"
     base = make_config()
     entries = [(folder, dynamic, "gt") for folder, dynamic in _suite_sequences(cache, frames, quiet)]
@@ -430,7 +437,11 @@ def bench(
                 rows.append({**summary, "sequence": folder.name, "variant": variant, "dynamic": dynamic,
                              "ransac_seed": ransac_seed})
     text = format_results(rows)
-    Path(results_path).write_text(text)
+    try:
+        results_path.write_text(text)
+    except OSError as exc:
+        raise OutputError(f"{results_path}: cannot write the results ({exc.strerror}); every run's "
+                          f"summary.json is kept under {runs_root}") from exc
     return text
 
 

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from semvo import __version__
-from semvo.errors import SemvoError
+from semvo.errors import SemvoError, describe_error
 
 DESCRIPTION = """\
 semvo: semantic visual odometry for panoramic annular lens (PAL) cameras.
@@ -315,15 +315,15 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         return getattr(commands, args.command.replace("-", "_"))(args, quiet=quiet)
-    except SemvoError as exc:
-        print(f"semvo {args.command}: error: {exc}", file=sys.stderr)
+    except BrokenPipeError:  # e.g. `semvo info SEQ | head`: the reader left, nothing to report
+        sys.stdout = open(os.devnull, "w")
+        return 0
+    except (SemvoError, OSError) as exc:  # bad input, or the file system refused (full disk, ...)
+        print(f"semvo {args.command}: error: {describe_error(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"semvo {args.command}: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:  # e.g. `semvo info SEQ | head`: the reader left, nothing to report
-        sys.stdout = open(os.devnull, "w")
-        return 0
 
 
 if __name__ == "__main__":

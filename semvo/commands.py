@@ -10,6 +10,7 @@ from tqdm import tqdm
 from semvo.camera import Panorama, load_calibration, save_calibration
 from semvo.errors import SemvoError
 from semvo.io import Sequence, read_image, read_labels, write_image, write_labels
+from semvo.io.output import make_folder
 
 
 def info(args: argparse.Namespace, quiet: bool = False) -> int:
@@ -69,7 +70,7 @@ def _read_input(args: argparse.Namespace):
 
 
 def _write_output(args: argparse.Namespace, image) -> None:
-    args.output.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(args.output.parent)
     (write_labels if args.labels else write_image)(args.output, image)
     print(f"wrote {args.output} ({image.shape[1]}x{image.shape[0]})")
 
@@ -117,6 +118,8 @@ def run(args: argparse.Namespace, quiet: bool = False) -> int:
         mode = "gt" if sequence.has_semantics else "none"
     semantics_dir = str(args.semantics_dir) if args.semantics_dir else None
     config = with_semantics(config, mode, args.gate, semantics_dir)
+    if args.max_frames is not None and args.max_frames < 1:
+        raise SemvoError(f"--max-frames must be at least 1, got {args.max_frames}")
     run_dir = args.out or default_run_dir(sequence)
     viewer = None
     if args.rerun or args.rerun_save is not None:
@@ -128,12 +131,7 @@ def run(args: argparse.Namespace, quiet: bool = False) -> int:
         if args.rerun_save is not None:
             save_path = Path(args.rerun_save) if args.rerun_save else run_dir / "run.rrd"
         viewer = RerunOptions(spawn=args.rerun, save_path=save_path, every=args.rerun_every)
-    try:
-        summary = run_sequence(
-            sequence, config, run_dir, quiet=quiet, max_frames=args.max_frames, viewer=viewer
-        )
-    except SemvoError as exc:
-        raise SemvoError(f"{exc} (partial results kept in {run_dir})") from exc
+    summary = run_sequence(sequence, config, run_dir, quiet=quiet, max_frames=args.max_frames, viewer=viewer)
     print(f"{sequence.name}: semantics {mode} -> {run_dir}")
     print(format_summary(summary))
     return 0

@@ -19,3 +19,11 @@ class SequenceError(SemvoError):
 
 class TrajectoryError(SemvoError):
     """A trajectory file is malformed."""
+
+
+def describe_error(error: BaseException) -> str:
+    """One line for a user: a SemvoError's message, an OSError as 'FILE: reason'."""
+    if isinstance(error, OSError) and not isinstance(error, SemvoError):
+        reason = error.strerror or str(error)
+        return f"{error.filename}: {reason}" if error.filename else reason
+    return str(error)

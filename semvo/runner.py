@@ -19,8 +19,9 @@ from semvo import __version__
 from semvo.backend.solver import InlineSolver, ProcessSolver
 from semvo.config import OdometryConfig, SemanticsMode
 from semvo.config_io import save
-from semvo.errors import SemvoError
+from semvo.errors import SemvoError, describe_error
 from semvo.io import Sequence, Trajectory, write_tum
+from semvo.io.output import make_folder
 from semvo.io.prefetch import prefetch_frames
 from semvo.pipeline import FrameStats, Odometry, OdometryResult
 from semvo.semantics_source import label_reader
@@ -53,12 +54,19 @@ class RerunOptions:
         return logger
 
 
+class RunFailed(SemvoError):
+    """A run stopped on bad input or an OS error; its folder holds what was estimated until then."""
+
+    def __init__(self, run_dir: Path, cause: SemvoError | OSError):
+        self.run_dir, self.cause = run_dir, cause
+        super().__init__(f"{describe_error(cause)} (partial results kept in {run_dir})")
+
+
 class RunFolder:
     """The files of one run; each is complete and valid at any moment of the run."""
 
     def __init__(self, path: Path, config: OdometryConfig, sequence: Sequence):
-        self.path = Path(path)
-        self.path.mkdir(parents=True, exist_ok=True)
+        self.path = make_folder(path)
         save(
             config,
             self.path / "config.yaml",
@@ -134,15 +142,21 @@ def run_sequence(
     else:
         labels = None
     run_dir = Path(run_dir)
-    folder = RunFolder(run_dir, config, sequence)
     # Before the prefetch thread starts: the worker is forked (see ProcessSolver).
     solver = ProcessSolver() if config.keyframes.adjust_delay_frames > 0 else InlineSolver()
-    odometry = Odometry(config, sequence.camera, solver=solver)
-    logger = viewer.open(sequence) if viewer is not None else None
+    try:
+        # the odometry first: a configuration it refuses leaves no run folder behind
+        odometry = Odometry(config, sequence.camera, solver=solver)
+        folder = RunFolder(run_dir, config, sequence)
+    except BaseException:
+        solver.close()
+        raise
+    logger = None
     stop = len(sequence) if max_frames is None else min(len(sequence), max_frames)
     status, error = "ok", None
     started = time.perf_counter()
     try:
+        logger = viewer.open(sequence) if viewer is not None else None
         frames = prefetch_frames(sequence, labels=labels, stop=stop, prepare=odometry.prepare)
         for frame in tqdm(
             frames, total=stop, desc=f"semvo run {sequence.name}", unit="frame", disable=quiet, leave=False
@@ -152,7 +166,7 @@ def run_sequence(
             if logger is not None:
                 logger.log_frame(frame, odometry.last_info, odometry)
         odometry.finish()
-    except (SemvoError, KeyboardInterrupt) as exc:
+    except (SemvoError, OSError, KeyboardInterrupt) as exc:  # bad input, a full disk, Ctrl-C
         status, error = "failed", exc
     except Exception as exc:  # a bug: keep what was estimated, then let it surface
         status, error = "crashed", exc
@@ -187,6 +201,8 @@ def run_sequence(
         summary["error"] = f"{type(error).__name__}: {error}"
     summary.update(accuracy_against_groundtruth(run_dir, sequence, len(result.timestamps)))
     folder.write_summary(summary)
+    if isinstance(error, SemvoError | OSError):
+        raise RunFailed(run_dir, error) from error
     if error is not None:
         raise error
     return summary

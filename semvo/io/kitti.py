@@ -16,6 +16,7 @@ import numpy as np
 from semvo.camera import PinholeCamera, save_calibration
 from semvo.errors import SequenceError
 from semvo.io.images import IMAGE_SUFFIXES, read_image
+from semvo.io.output import make_folder
 from semvo.io.trajectory import Trajectory, read_kitti, write_tum
 
 IMAGE_FOLDERS = ("image_0", "image_l", "image_2", "images")
@@ -43,7 +44,7 @@ def kitti_to_sequence(kitti_dir: str | Path, out_dir: str | Path, link: bool = T
     if not images:
         raise SequenceError(f"{folder}: no images")
     height, width = read_image(images[0]).shape[:2]
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_folder(out_dir)
     save_calibration(PinholeCamera(width, height, P[0, 0], P[1, 1], P[0, 2], P[1, 2]), out_dir / "calib.yaml")
     (out_dir / "images").mkdir(exist_ok=True)
     for image in images:

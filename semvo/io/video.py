@@ -21,6 +21,7 @@ import yaml
 from semvo.camera import load_calibration, save_calibration
 from semvo.errors import SequenceError
 from semvo.io.images import discard_frames_from, frame_write_params, read_image
+from semvo.io.output import make_folder
 
 
 def video_to_sequence(
@@ -73,7 +74,7 @@ def video_to_sequence(
         video_fps = capture.get(cv2.CAP_PROP_FPS)
         frame_count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
         clock = _FrameClock(video_path, rate_hz, video_fps)
-        out_dir.mkdir(parents=True, exist_ok=True)
+        make_folder(out_dir)
         (out_dir / "images").mkdir()
         save_calibration(camera, out_dir / "calib.yaml")
         if mask is not None:

@@ -20,6 +20,7 @@ from scipy.spatial.transform import Rotation
 
 from semvo.camera import Camera, load_calibration, save_calibration
 from semvo.io.images import read_image, write_depth, write_image
+from semvo.io.output import make_folder
 from semvo.io.trajectory import format_tum_line
 
 
@@ -132,8 +133,8 @@ def write_cylinder_sequence(
     out_dir = Path(out_dir)
     camera = load_calibration(calib_path)
     world = CylinderWorld(read_image(panorama_path), radius_m=radius_m)
-    (out_dir / "images").mkdir(parents=True, exist_ok=True)
-    (out_dir / "depth").mkdir(exist_ok=True)
+    make_folder(out_dir / "images")
+    make_folder(out_dir / "depth")
     save_calibration(camera, out_dir / "calib.yaml")
     (out_dir / "meta.yaml").write_text(
         f"name: cylinder-{Path(panorama_path).stem}\nrate_hz: {rate_hz:g}\n"

@@ -194,7 +194,9 @@ def simulate_sequence(scenario: Scenario, out_dir: Path, frames: int, seed: int,
     recorded in order as they finish; an interrupted run keeps a valid prefix. Returns the
     number of frames written. Output does not depend on `workers`."""
     out_dir = Path(out_dir)
-    if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):
+    if out_dir.exists() and not out_dir.is_dir():
+        raise SemvoError(f"{out_dir}: is a file, not a folder (choose a new output folder)")
+    if out_dir.exists() and any(out_dir.iterdir()):
         raise SemvoError(f"{out_dir}: output folder exists and is not empty (choose a new one)")
     if frames < 1:
         raise SemvoError(f"--frames must be at least 1, got {frames}")

@@ -18,6 +18,7 @@ import yaml
 from semvo.camera import Camera, Panorama, save_calibration
 from semvo.classes import ClassTable
 from semvo.io.images import JPEG_QUALITY, discard_frames_from, frame_write_params, write_depth, write_labels
+from semvo.io.output import make_folder
 from semvo.io.trajectory import format_tum_line
 
 
@@ -62,7 +63,7 @@ class SequenceWriter:
         folders = ["images", "semantics"] + (["depth"] if depth else [])
         folders += ["panoramas", "panorama_labels"] if panoramas else []
         for folder in folders:
-            (self.out_dir / folder).mkdir(parents=True, exist_ok=True)
+            make_folder(self.out_dir / folder)
         save_calibration(camera, self.out_dir / "calib.yaml")
         classes = [{"id": c.id, "name": c.name, "color": list(c.color), "dynamic": c.dynamic}
                    for c in ClassTable.load().classes]

@@ -48,6 +48,7 @@ from semvo.camera.base import Camera, Mount
 from semvo.camera.panorama import Panorama
 from semvo.classes import UNKNOWN_LABEL, ClassTable
 from semvo.errors import SemvoError
+from semvo.io.output import make_folder
 from semvo.viz.view import display_available
 
 if TYPE_CHECKING:  # semvo.pipeline pulls in gtsam: not needed to import semvo.viz
@@ -146,7 +147,7 @@ class RerunLogger:
         self._rr = rr
         self.recording = rr.RecordingStream(application_id)
         if self.save_path is not None:
-            self.save_path.parent.mkdir(parents=True, exist_ok=True)
+            make_folder(self.save_path.parent)
         layout = default_blueprint()
         if spawn and self.save_path is not None:
             self.recording.spawn(connect=False)

@@ -13,6 +13,7 @@ from semvo.cli import main
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 CALIB_640 = REPO_ROOT / "sequences" / "calib" / "semvo_pal_640x480.yaml"
+SAMPLE = REPO_ROOT / "sequences" / "sample"
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
@@ -74,6 +75,16 @@ def test_info_on_a_tiny_sequence(tmp_path):
      "semvo unfold: error: missing.png: image file not found"),
     (["unfold", "pyproject.toml", "--calib", str(CALIB_640), "-o", "x.png"],
      "semvo unfold: error: pyproject.toml: cannot read the image (empty or not a PNG/JPEG)"),
+    (["unfold", str(SAMPLE / "images" / "000000.jpg"), "--calib", str(SAMPLE / "calib.yaml"),
+      "-o", "pyproject.toml/x.png"],
+     "semvo unfold: error: pyproject.toml: cannot create the folder: pyproject.toml is a file, not a folder"),
+    (["compare", str(SAMPLE), "--out", "pyproject.toml/cmp"],
+     "semvo compare: error: pyproject.toml/cmp: cannot create the folder: pyproject.toml is a file, not a "
+     "folder"),
+    # refused before anything is rendered or run, not after hours
+    (["bench", "--frames", "0"], "semvo bench: error: --frames must be at least 1, got 0"),
+    (["bench", "--results", "tests"],
+     "semvo bench: error: tests: is a folder; the results need a file name (e.g. RESULTS.md)"),
 ])
 def test_errors_are_one_line_with_exit_code_1(args, message):
     result = run_cli(*args)

@@ -91,6 +91,31 @@ def test_bad_options_are_one_line_errors(sequence, tmp_path, args, message):
     result = semvo("run", sequence, "--out", tmp_path / "run", "-q", *args)
     assert result.returncode == 1 and message in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+    # refused before the run: no run folder, and no claim of partial results
+    assert "partial results" not in result.stderr and not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("max_frames", ["0", "-3"])
+def test_max_frames_below_one_is_an_error_not_an_empty_run(sequence, tmp_path, max_frames):
+    result = semvo("run", sequence, "--out", tmp_path / "run", "-q", "--max-frames", max_frames)
+    assert result.returncode == 1 and f"--max-frames must be at least 1, got {max_frames}" in result.stderr
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("out", ["a_file", "a_file/run"])
+def test_a_file_in_the_way_of_the_run_folder_is_a_one_line_error(sequence, tmp_path, out):
+    (tmp_path / "a_file").write_text("not a folder")
+    result = semvo("run", sequence, "--out", tmp_path / out, "-q")
+    assert result.returncode == 1 and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert f"{tmp_path / 'a_file'} is a file, not a folder" in result.stderr
+
+
+def test_a_threshold_the_camera_cannot_take_is_refused_before_the_run_folder(sequence, tmp_path):
+    (tmp_path / "c.yaml").write_text("tracking:\n  ransac_threshold_px: 5000\n")
+    result = semvo("run", sequence, "--out", tmp_path / "run", "--config", tmp_path / "c.yaml", "-q")
+    assert result.returncode == 1 and "it must stay below 90 deg" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "run").exists()
 
 
 def test_misspelled_config_key_is_an_error(sequence, tmp_path):
