@@ -159,7 +159,7 @@ class Sequence:
         times = np.array(times)
         for i in np.flatnonzero(np.diff(times) <= 0):
             raise SequenceError(f"{path}:{numbers[i + 1]}: timestamps must increase strictly "
-                                f"({times[i]!r} then {times[i + 1]!r})")
+                                f"({float(times[i])!r} then {float(times[i + 1])!r})")
         return times
 
     def _read_groundtruth(self) -> Trajectory | None:

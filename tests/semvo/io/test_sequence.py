@@ -100,7 +100,7 @@ def test_times_with_wrong_count_or_not_increasing(tmp_path):
     (root / "times.txt").write_text("1.0\n2.0\n3.0\n")
     _expect(root, SequenceError, "3 timestamps for 4 images", "times.txt")
     (root / "times.txt").write_text("1.0\n2.0\n2.0\n3.0\n")
-    _expect(root, SequenceError, r"times.txt:3: timestamps must increase strictly")
+    _expect(root, SequenceError, r"times.txt:3: timestamps must increase strictly \(2.0 then 2.0\)")
     (root / "times.txt").write_text("1.0\n2.0\nabc\n3.0\n")
     _expect(root, SequenceError, r"times.txt:3: not a timestamp")
 
