@@ -336,8 +336,8 @@ def machine_description() -> str:
 
 BENCH_RANSAC_SEEDS = (0, 1)
 """`semvo bench` runs every configuration with each of these RANSAC seeds. On 18 simulated
-campus-dynamic seeds a change of the RANSAC seed alone moved the mean ATE by 39% (README,
-Results): one run per sequence cannot tell variants apart in ATE."""
+campus-dynamic seeds a change of the RANSAC seed alone moved the mean ATE by 39%
+(eval/STUDIES.md): one run per sequence cannot tell variants apart in ATE."""
 
 MIN_TRACKED_FRACTION = 0.95
 """Accuracy counts only with at least this fraction of frames tracked (lost frames count against a run)."""

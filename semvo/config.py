@@ -196,7 +196,7 @@ class KeyframeConfig:
     it. A first baseline taken in a turn among moving agents (simulated campus-dynamic seed
     206: 4 deg a frame, 4-8% of the image moving) came out 15% short against the map after it,
     and with the gate on its frames were posed unevenly: velocity error std 0.042 m/s with
-    `--semantics gt`, now 0.024 (README). No effect with `fixed_window_keyframes` >= 2."""
+    `--semantics gt`, now 0.024 (eval/STUDIES.md). No effect with `fixed_window_keyframes` >= 2."""
 
     adjust_delay_frames: int = 6
     """Frames tracked after a new keyframe before its window bundle adjustment takes effect. 0:
@@ -211,7 +211,7 @@ class KeyframeConfig:
     gate pairs, RANSAC seeds 0 and 1), 6 against 0: ATE -5%, velocity error std -4% (geometric
     means; within chance). End-to-end speed on the 2-core CI machine, paired runs: +8% at
     640x480 and +3% at 1280x960 (medians of 10) on a day it ran slow; +33% to +56% at 640x480 in
-    three rounds while it was quiet (README)."""
+    three rounds while it was quiet (eval/STUDIES.md)."""
 
     def __post_init__(self):
         _at_least(self, 0, "min_parallax_deg", "map_every_frame_below", "anchor_keyframes",
