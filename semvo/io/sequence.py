@@ -38,13 +38,15 @@ DARK_LEVEL = 12  # grey level below which a pixel counts as outside the lens' im
 
 @dataclass
 class Frame:
-    """One frame: `image` uint8 [H, W(, 3)], optional `semantics` uint8 [H, W] (255 unknown) and
-    `depth_m` float32 [H, W] (range along the ray in metres, NaN = none)."""
+    """One frame: `index` (counting from 0), time `t` (s), `image` uint8 [H, W(, 3)] (grey or
+    BGR, the calibration's size), optional `semantics` uint8 [H, W] (class ids, 255 unknown),
+    `depth_m` float32 [H, W] (range along the ray in metres, NaN = none) and `path` (the file
+    it was read from; None for a frame from a live camera)."""
 
     index: int
     t: float
     image: np.ndarray
-    path: Path
+    path: Path | None = None
     semantics: np.ndarray | None = None
     depth_m: np.ndarray | None = None
     prepared: object | None = None
