@@ -195,6 +195,7 @@ class Odometry:
         self._outlier_ids = np.zeros(0, np.int64)
         self.last_info: FrameInfo | None = None
         self._previous_t: float | None = None
+        self._previous_index: int | None = None
         self._segment_of_posed: dict[int, int] = {}  # frame index -> segment that holds its pose
         self._avoid: np.ndarray | None = None  # this frame's detection mask from the class policy
         # Tracks of classes that can move, kept while the geometry shows them static
@@ -230,7 +231,9 @@ class Odometry:
         A frame seen while initialising may still get a pose once the map exists, so its row
         is held back until that is decided; `flush()` returns the rows still held.
         """
+        self._check_frame(frame)
         stats = self._process(frame)
+        self._previous_index = frame.index
         self._unsettled.append(stats)
         if self.state is State.INITIALISING:
             first_pending = self._pending[0].frame_index if self._pending else frame.index + 1
@@ -238,6 +241,19 @@ class Odometry:
             self._unsettled = [row for row in self._unsettled if row.frame >= first_pending]
             return settled
         return self.flush()
+
+    def _check_frame(self, frame: Frame) -> None:
+        """ValueError for a frame the odometry cannot take (API use; `semvo run` validates the
+        sequence before): indices and times must increase, labels must be the image's size."""
+        if self._previous_index is not None and not frame.index > self._previous_index:
+            raise ValueError(f"frame index {frame.index} after {self._previous_index}: indices must increase")
+        if not np.isfinite(frame.t) or (self._previous_t is not None and not frame.t > self._previous_t):
+            raise ValueError(f"frame {frame.index}: time {frame.t} s after {self._previous_t} s: times "
+                             "must be finite and increase")
+        size = (self.camera.height, self.camera.width)
+        if frame.semantics is not None and np.shape(frame.semantics)[:2] != size:
+            raise ValueError(f"frame {frame.index}: labels are {np.shape(frame.semantics)}, the camera is "
+                             f"{size[1]}x{size[0]}")
 
     def flush(self) -> list[FrameStats]:
         """Settle every held row: a frame has a pose exactly when it is in the trajectory, and a

@@ -686,3 +686,19 @@ def test_outliers_against_a_map_awaiting_its_adjustment_do_not_drop_landmarks(cy
     for _ in range(limit):
         odometry._drop_outlier_landmarks(segment, ids, all_outliers)
     assert not any(int(i) in segment.points_seg for i in ids)
+
+
+@pytest.mark.parametrize("second, message", [
+    (dict(index=1, t=0.0), r"time 0.0 s after 0.1 s: times must be finite and increase"),
+    (dict(index=1, t=float("nan")), r"time nan s after 0.1 s"),
+    (dict(index=0, t=0.2), r"frame index 0 after 0: indices must increase"),
+    (dict(index=1, t=0.2, semantics=np.zeros((10, 10), np.uint8)),
+     r"labels are \(10, 10\), the camera is 640x480"),
+])
+def test_step_refuses_frames_out_of_order_or_with_labels_of_another_size(second, message):
+    sample = REPO_ROOT / "sequences" / "sample"
+    odometry = Odometry(make_config(), load_calibration(sample / "calib.yaml"))
+    image = read_image(sample / "images" / "000000.jpg")
+    odometry.step(Frame(0, 0.1, image))
+    with pytest.raises(ValueError, match=message):
+        odometry.step(Frame(image=image, **second))
