@@ -168,6 +168,7 @@ def motion_figures(est: PoseTrajectory3D) -> dict:
     """Figures that need no ground truth (see ``eval.motion``), keyed as in ``evaluate``."""
     return {
         "velocity_std_xyz": motion.velocity_std_xyz(est),
+        "mean_speed": motion.mean_speed(est),
         "speed_std": motion.speed_std(est),
         "acc_rms": motion.derivative_rms(est, 2),
         "jerk_rms": motion.derivative_rms(est, 3),
@@ -218,6 +219,7 @@ RESULT_KEYS = (
     "drift_rot_deg_per_100m",
     "drift_segment_lengths_m",
     "velocity_std_xyz",
+    "mean_speed",
     "speed_std",
     "velocity_err_std",
     "acc_rms",
@@ -252,8 +254,9 @@ def evaluate(
     - ``velocity_err_std``: std over time of |v_est - v_gt| (m/s).
 
     Always, on the whole estimate (aligned when ground truth is given, so then in metres and in
-    the ground truth's axes): ``velocity_std_xyz`` [3] and ``speed_std`` (m/s), ``acc_rms``
-    (m/s^2), ``jerk_rms`` (m/s^3), ``angular_velocity_jitter_deg_s`` (deg/s). ``time_unit`` is
+    the ground truth's axes): ``velocity_std_xyz`` [3], ``mean_speed`` and ``speed_std`` (m/s),
+    ``acc_rms`` (m/s^2), ``jerk_rms`` (m/s^3), ``angular_velocity_jitter_deg_s`` (deg/s); without
+    ground truth the lengths are in the estimate's own (monocular) scale. ``time_unit`` is
     "s", or "frame" when the estimate is a KITTI file (then every "/s" reads "/frame").
     Without ground truth ``path_length_m`` is the estimate's own.
 

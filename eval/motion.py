@@ -48,6 +48,13 @@ def velocity_std_xyz(traj: PoseTrajectory3D) -> list[float] | None:
     return [float(s) for s in np.std(v, axis=0)] if len(v) >= 2 else None
 
 
+def mean_speed(traj: PoseTrajectory3D) -> float | None:
+    """Mean over time of the speed |v|, in m per time unit: the yardstick that makes the other
+    figures of a monocular trajectory without ground truth (in its own scale) comparable."""
+    v = velocities(traj)
+    return float(np.mean(np.linalg.norm(v, axis=1))) if len(v) >= 2 else None
+
+
 def speed_std(traj: PoseTrajectory3D) -> float | None:
     """Standard deviation over time of the speed |v|, in m per time unit."""
     v = velocities(traj)

@@ -1,7 +1,8 @@
 """Comparison plots from trajectory files: top view, velocity curves, error over distance.
 
 Every estimate is Sim3-aligned (Umeyama, evo) onto the ground truth before plotting, so runs of
-a monocular odometry with different scales can be drawn together. PNG files, matplotlib Agg.
+a monocular odometry with different scales can be drawn together; without ground truth, speeds
+are drawn divided by each run's mean speed. PNG files, matplotlib Agg.
 """
 
 from __future__ import annotations
@@ -74,6 +75,25 @@ def plot_comparison(
     axes.legend(loc="best", fontsize=8)
     written.append(_save(figure, out_dir / f"{name}_error.png"))
     return written
+
+
+def plot_speed_profiles(estimates: dict[str, str | Path], out_dir: str | Path, name: str) -> Path:
+    """Write `{name}_speed.png`: each estimate's speed over time divided by its mean speed, for
+    runs without ground truth (each monocular run has its own scale; the ratio has none)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    figure, axes = plt.subplots(figsize=(8, 3.5))
+    start = None
+    for label, path in estimates.items():
+        est = read_trajectory(path)
+        velocity, times = finite_difference(est.positions_xyz, est.timestamps)
+        speed = np.linalg.norm(velocity, axis=1)
+        start = times[0] if start is None else start
+        if len(speed) and speed.mean() > 0:
+            axes.plot(times - start, speed / speed.mean(), lw=0.9, label=label)
+    axes.set(xlabel="time (s)", ylabel="speed / mean speed", title=f"{name}: speed (no ground truth)")
+    axes.legend(loc="best", fontsize=8)
+    return _save(figure, out_dir / f"{name}_speed.png")
 
 
 def _save(figure, path: Path) -> Path:

@@ -19,6 +19,7 @@ UNITS = {
     "drift_rot_deg_per_100m": "deg/100m",
     "drift_segment_lengths_m": "m",
     "velocity_std_xyz": "m/{t}",
+    "mean_speed": "m/{t}",
     "speed_std": "m/{t}",
     "velocity_err_std": "m/{t}",
     "acc_rms": "m/{t}^2",

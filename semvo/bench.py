@@ -39,6 +39,22 @@ REPORT_METRICS = [
     ("semantic_rejection_rate", "rejected", "{:.3f}"),
     ("fps", "fps", "{:.1f}"),
 ]
+"""Columns of a `semvo compare` table for a sequence with ground truth: key, label, format."""
+
+NO_GT_REPORT_METRICS = [
+    ("relative_speed_std", "speed std / mean speed", "{:.4f}"),
+    ("relative_velocity_std_x", "vel std x / mean speed", "{:.4f}"),
+    ("relative_velocity_std_y", "vel std y / mean speed", "{:.4f}"),
+    ("relative_jerk_rms", "jerk rms / mean speed (1/s^2)", "{:.3g}"),
+    ("angular_velocity_jitter_deg_s", "angular speed std deg/s", "{:.3f}"),
+    ("tracked_fraction", "tracked", "{:.3f}"),
+    ("semantic_rejection_rate", "rejected", "{:.3f}"),
+    ("fps", "fps", "{:.1f}"),
+]
+"""Columns for a sequence without ground truth (a user's own recording): the DS-PASS paper's
+smoothness figures, divided by the run's mean speed where they carry a length. A monocular run
+has its own scale, set by its first baseline, so velocity figures in that scale would differ
+between variants by the scale alone; the angular figure needs no scale."""
 
 
 def variant_config(base: OdometryConfig, variant: str, mode: SemanticsMode, semantics_dir: str | None = None):
@@ -62,6 +78,10 @@ def _run_metrics(run_dir: Path, groundtruth: Path | None, summary: dict) -> dict
         metrics["velocity_std_x"], metrics["velocity_std_y"], metrics["velocity_std_z"] = metrics[
             "velocity_std_xyz"
         ]
+    speed = metrics.get("mean_speed")
+    for key in ("speed_std", "velocity_std_x", "velocity_std_y", "jerk_rms"):
+        value = metrics.get(key)
+        metrics[f"relative_{key}"] = value / speed if value is not None and speed else None
     metrics["fps"] = summary.get("fps")
     metrics["run_dir"] = str(run_dir)
     return metrics
@@ -90,7 +110,8 @@ def _averaged_runs(by_seed: dict[int, dict]) -> dict:
     paired figure averaged over the seeds (None when a seed lacks it), `run_dir` of the lowest
     seed (the one plotted), and `ransac_seeds` / `runs` holding each run's own figures."""
     seeds = sorted(by_seed)
-    keys = {key for key, _, _ in REPORT_METRICS} | {key for key, _ in PAIRED_METRICS}
+    keys = {key for key, _, _ in (*REPORT_METRICS, *NO_GT_REPORT_METRICS)}
+    keys |= {key for key, _ in (*PAIRED_METRICS, *NO_GT_PAIRED_METRICS)}
     averaged = {}
     for key in sorted(keys):
         values = [by_seed[seed].get(key) for seed in seeds]
@@ -118,7 +139,7 @@ def compare(
     """Run (or collect) the variants of every input, each once per RANSAC seed (the odometry's
     `seed`; collected run folders keep the seed they ran with); write report.md, metrics.json
     and plots. A sequence's figures are averaged over its seeds."""
-    from eval.plots import plot_comparison
+    from eval.plots import plot_comparison, plot_speed_profiles
 
     if not ransac_seeds or len(set(ransac_seeds)) != len(ransac_seeds):
         raise SemvoError(f"need distinct RANSAC seeds, got {list(ransac_seeds)}")
@@ -140,9 +161,8 @@ def compare(
             )
             continue
         sequence = Sequence(path)
-        if sequence.groundtruth is None:
-            raise SemvoError(f"{path}: compare needs ground truth (groundtruth.txt) to measure accuracy")
-        groundtruths[sequence.name] = sequence.path / "groundtruth.txt"
+        # Without ground truth (a user's own recording) the report compares smoothness only.
+        groundtruths[sequence.name] = sequence.path / "groundtruth.txt" if sequence.groundtruth else None
         for variant in VARIANTS:
             config = variant_config(base, variant, mode, semantics_dir)
             for seed in ransac_seeds:
@@ -155,15 +175,20 @@ def compare(
         name: {variant: _averaged_runs(runs[variant]) for variant in sorted(runs, key=VARIANTS.index)}
         for name, runs in by_seed.items()
     }
-    plotted = set()
+    plotted: dict[str, list[str]] = {}  # sequence -> the plots written for it
     for name, runs in results.items():
-        if "none" in runs and "both" in runs and groundtruths[name].is_file():
-            estimates = {
-                "without semantics": Path(runs["none"]["run_dir"]) / "trajectory.txt",
-                "with semantics": Path(runs["both"]["run_dir"]) / "trajectory.txt",
-            }
+        if "none" not in runs or "both" not in runs:
+            continue
+        estimates = {
+            "without semantics": Path(runs["none"]["run_dir"]) / "trajectory.txt",
+            "with semantics": Path(runs["both"]["run_dir"]) / "trajectory.txt",
+        }
+        if groundtruths[name] and groundtruths[name].is_file():
             plot_comparison(groundtruths[name], estimates, out_dir / "plots", name)
-            plotted.add(name)
+            plotted[name] = ["topview", "velocity", "error"]
+        else:
+            plot_speed_profiles(estimates, out_dir / "plots", name)
+            plotted[name] = ["speed"]
     means = _means(results)
     (out_dir / "metrics.json").write_text(json.dumps({"sequences": results, "mean": means}, indent=2) + "\n")
     (out_dir / "report.md").write_text(format_report(results, means, mode, plotted))
@@ -175,7 +200,7 @@ def _means(results: dict[str, dict[str, dict]]) -> dict[str, dict]:
     means = {}
     for variant in variants:
         means[variant] = {}
-        for key, _, _ in REPORT_METRICS:
+        for key, _, _ in (*REPORT_METRICS, *NO_GT_REPORT_METRICS):
             values = [runs[variant].get(key) for runs in results.values() if variant in runs]
             values = [v for v in values if v is not None]
             means[variant][key] = float(np.mean(values)) if values else None
@@ -192,39 +217,46 @@ def _change(with_value, without_value) -> str:
     return f"{100 * (with_value - without_value) / without_value:+.1f}%"
 
 
+def _has_groundtruth(runs: dict[str, dict]) -> bool:
+    """Whether the runs (of one sequence, or means) were measured against ground truth."""
+    return any(metrics.get("ape_trans_rmse_pct") is not None for metrics in runs.values())
+
+
 def _table(runs: dict[str, dict]) -> list[str]:
+    columns = REPORT_METRICS if _has_groundtruth(runs) else NO_GT_REPORT_METRICS
     lines = [
-        "| variant | " + " | ".join(label for _, label, _ in REPORT_METRICS) + " |",
-        "|---" * (len(REPORT_METRICS) + 1) + "|",
+        "| variant | " + " | ".join(label for _, label, _ in columns) + " |",
+        "|---" * (len(columns) + 1) + "|",
     ]
     for variant, metrics in runs.items():
-        lines.append(
-            f"| {variant} | " + " | ".join(_cell(metrics.get(k), f) for k, _, f in REPORT_METRICS) + " |"
-        )
+        lines.append(f"| {variant} | " + " | ".join(_cell(metrics.get(k), f) for k, _, f in columns) + " |")
     if "none" in runs:
         for variant in [v for v in runs if v != "none"]:
             lines.append(
                 f"| change {variant} vs none | "
-                + " | ".join(_change(runs[variant].get(k), runs["none"].get(k)) for k, _, _ in REPORT_METRICS)
+                + " | ".join(_change(runs[variant].get(k), runs["none"].get(k)) for k, _, _ in columns)
                 + " |"
             )
-        lines += _chance_rows(runs["none"])
+        lines += _chance_rows(runs["none"], columns)
     return lines
 
 
-def _chance_rows(none: dict) -> list[str]:
+def _chance_rows(none: dict, columns: list[tuple[str, str, str]]) -> list[str]:
     """Rows `chance: none seed S vs seed S0`: what the RANSAC seed alone changes, from the
     per-seed figures of the `none` runs (none when it ran with one seed only)."""
     runs = none.get("runs", {})
     seeds = sorted(runs, key=int)
     rows = []
     for other in seeds[1:]:
-        cells = [_change(runs[other].get(k), runs[seeds[0]].get(k)) for k, _, _ in REPORT_METRICS]
+        cells = [_change(runs[other].get(k), runs[seeds[0]].get(k)) for k, _, _ in columns]
         rows.append(f"| chance: none seed {other} vs seed {seeds[0]} | " + " | ".join(cells) + " |")
     return rows
 
 
-def format_report(results: dict, means: dict, mode: SemanticsMode, plotted: set[str]) -> str:
+def format_report(
+    results: dict, means: dict, mode: SemanticsMode, plotted: dict[str, list[str]]
+) -> str:
+    """report.md of `semvo compare`; `plotted`: {sequence: the kinds of plots written for it}."""
     seeds = sorted({int(seed) for runs in results.values() for metrics in runs.values()
                     for seed in metrics.get("runs", {})})
     lines = [
@@ -232,9 +264,20 @@ def format_report(results: dict, means: dict, mode: SemanticsMode, plotted: set[
         "",
         f"Semantics source: `{mode.value}`. Variants: `none` (gate off), `consistency` (label consistency "
         "across frames only), `policy` (class policy only: dynamic classes and sky dropped), `both`.",
-        "Accuracy: Sim3-aligned ATE RMSE (% of the ground-truth path length); velocity error std = std "
-        "over time of |v_est - v_gt| after the alignment; velocity std per axis as in the DS-PASS paper.",
     ]
+    if any(_has_groundtruth(runs) for runs in results.values()):
+        lines.append(
+            "Accuracy: Sim3-aligned ATE RMSE (% of the ground-truth path length); velocity error std = "
+            "std over time of |v_est - v_gt| after the alignment; velocity std per axis as in the DS-PASS "
+            "paper."
+        )
+    if not all(_has_groundtruth(runs) for runs in results.values()):
+        lines.append(
+            "Without ground truth (a recording of your own) only smoothness is compared: the spread of "
+            "the speed and of the velocity per axis and the jerk, each divided by the run's mean speed "
+            "(every monocular run has its own scale), and the spread of the angular speed. On a run "
+            "at a steady speed and turn rate, lower is smoother; they say nothing about drift."
+        )
     if len(seeds) > 1:
         lines.append(
             f"Every variant ran with RANSAC seeds {', '.join(map(str, seeds))}; its figures are their mean. "
@@ -249,12 +292,8 @@ def format_report(results: dict, means: dict, mode: SemanticsMode, plotted: set[
     lines.append("")
     for name, runs in results.items():
         lines += [f"## {name}", ""] + _table(runs) + [""]
-        if name in plotted:
-            lines += [
-                f"![top view](plots/{name}_topview.png) ![velocity](plots/{name}_velocity.png) "
-                f"![error](plots/{name}_error.png)",
-                "",
-            ]
+        if plotted.get(name):
+            lines += [" ".join(f"![{kind}](plots/{name}_{kind}.png)" for kind in plotted[name]), ""]
     if len(results) >= 2:
         lines += [f"## Mean over {len(results)} sequences", ""] + _table(means) + [""]
         lines += _paired_table(results)
@@ -262,39 +301,49 @@ def format_report(results: dict, means: dict, mode: SemanticsMode, plotted: set[
 
 
 PAIRED_METRICS = [("ape_trans_rmse_pct", "ATE %"), ("velocity_err_std", "vel err std m/s")]
+NO_GT_PAIRED_METRICS = [("relative_speed_std", "speed std / mean speed"),
+                        ("angular_velocity_jitter_deg_s", "angular speed std deg/s")]
 
 
 def _paired_table(results: dict[str, dict[str, dict]]) -> list[str]:
     """Each variant's change of the mean against none over the sequences that ran both, with
-    its 90% paired bootstrap interval: how far the mean's change can be trusted."""
+    its 90% paired bootstrap interval: how far the mean's change can be trusted. Over the
+    sequences with ground truth by accuracy; when none has it, by smoothness."""
+    with_groundtruth = {name: runs for name, runs in results.items() if _has_groundtruth(runs)}
+    if with_groundtruth:
+        results, columns = with_groundtruth, PAIRED_METRICS
+    else:
+        columns = NO_GT_PAIRED_METRICS
     lines = [
         "Change of the mean against `none`, with its 90% paired bootstrap interval over the sequences "
         "(`eval.paired`; with few sequences it is too narrow, so read it as the least uncertainty):",
         "",
-        "| variant | " + " | ".join(label for _, label in PAIRED_METRICS) + " |",
-        "|---" * (len(PAIRED_METRICS) + 1) + "|",
+        "| variant | " + " | ".join(label for _, label in columns) + " |",
+        "|---" * (len(columns) + 1) + "|",
     ]
     variants = sorted({v for runs in results.values() for v in runs} - {"none"}, key=VARIANTS.index)
     for variant in variants:
-        cells = [_paired_change(results, variant, key) for key, _ in PAIRED_METRICS]
+        cells = [_paired_change(results, variant, key) for key, _ in columns]
         lines.append(f"| {variant} | " + " | ".join(cells) + " |")
     # The same for `none` run with another RANSAC seed: the change chance alone makes.
     none_runs = {name: runs["none"].get("runs", {}) for name, runs in results.items() if "none" in runs}
     seeds = sorted({seed for per_seed in none_runs.values() for seed in per_seed}, key=int)
-    for other, cells in _paired_chance(none_runs, seeds):
+    for other, cells in _paired_chance(none_runs, seeds, columns):
         lines.append(f"| chance: none seed {other} vs seed {seeds[0]} | " + " | ".join(cells) + " |")
     return lines + [""]
 
 
-def _paired_chance(none_by_seed: dict[str, dict], seeds: list) -> list[tuple[object, list[str]]]:
+def _paired_chance(
+    none_by_seed: dict[str, dict], seeds: list, columns: list[tuple[str, str]] = PAIRED_METRICS
+) -> list[tuple[object, list[str]]]:
     """For each of `seeds` after the first: (that seed, the change of the mean of `none` run with
-    it against the first seed, per PAIRED_METRICS, with its paired interval over the sequences
-    of `none_by_seed` ({sequence: {seed: metrics}}) that ran both seeds)."""
+    it against the first seed, per `columns` (key, label), with its paired interval over the
+    sequences of `none_by_seed` ({sequence: {seed: metrics}}) that ran both seeds)."""
     changes = []
     for other in seeds[1:]:
         chance = {name: {"none": per_seed[seeds[0]], "other": per_seed[other]}
                   for name, per_seed in none_by_seed.items() if seeds[0] in per_seed and other in per_seed}
-        changes.append((other, [_paired_change(chance, "other", key) for key, _ in PAIRED_METRICS]))
+        changes.append((other, [_paired_change(chance, "other", key) for key, _ in columns]))
     return changes
 
 

@@ -174,8 +174,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     compare = command(
         "compare",
-        "run with and without semantics (and each gate part) and compare accuracy",
-        "semvo compare sequences/sample --out runs/compare",
+        "run with and without semantics (and each gate part) and compare accuracy (smoothness "
+        "without ground truth)",
+        "semvo compare sequences/sample --out runs/compare\n"
+        "  semvo compare runs/my_recording --semantics files --semantics-dir labels/ --out runs/mine",
     )
     compare.add_argument(
         "inputs",

@@ -150,7 +150,8 @@ def compare(args: argparse.Namespace, quiet: bool = False) -> int:
         quiet=quiet,
         ransac_seeds=tuple(args.ransac_seeds),
     )
-    print(f"wrote {args.out / 'report.md'}, {args.out / 'metrics.json'} and {args.out / 'plots'}/")
+    plots = f" and {args.out / 'plots'}/" if (args.out / "plots").is_dir() else ""
+    print(f"wrote {args.out / 'report.md'}, {args.out / 'metrics.json'}{plots}")
     print((args.out / "report.md").read_text())
     return 0
 

@@ -37,6 +37,7 @@ def test_alternating_speed_and_turn_rate_give_known_spreads(make_trajectory) -> 
     traj = make_trajectory(np.column_stack([x, np.zeros(21), np.zeros(21)]), t, yaw_deg=x)
     np.testing.assert_allclose(motion.velocity_std_xyz(traj), [1.0, 0.0, 0.0], atol=1e-12)
     assert motion.speed_std(traj) == pytest.approx(1.0)
+    assert motion.mean_speed(traj) == pytest.approx(2.0)
     assert motion.angular_velocity_jitter_deg(traj) == pytest.approx(1.0, rel=1e-9)
 
 
@@ -59,6 +60,6 @@ def test_too_few_poses_give_none(make_trajectory) -> None:
     assert motion.derivative_rms(traj, 3) is None
     two = make_trajectory(np.zeros((2, 3)), t[:2])
     assert motion.velocity_std_xyz(two) is None
-    assert motion.speed_std(two) is None
+    assert motion.speed_std(two) is None and motion.mean_speed(two) is None
     assert motion.angular_velocity_jitter_deg(two) is None
     assert motion.velocity_error_std(two, two) is None

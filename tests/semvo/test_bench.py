@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -99,10 +100,10 @@ def test_compare_report_over_several_sequences_gives_paired_intervals():
                "both": {"ape_trans_rmse_pct": 0.5 * ate, "velocity_err_std": None}}
         for name, ate in (("a", 0.1), ("b", 0.4))
     }
-    report = format_report(results, _means(results), SemanticsMode.GT, set())
+    report = format_report(results, _means(results), SemanticsMode.GT, {})
     assert "| both | -50.0% [-50%, -50%] | n/a |" in report  # a missing figure gives no interval
     single = {"a": results["a"]}
-    assert "paired bootstrap" not in format_report(single, _means(single), SemanticsMode.GT, set())
+    assert "paired bootstrap" not in format_report(single, _means(single), SemanticsMode.GT, {})
 
 
 def test_compare_report_shows_what_the_ransac_seed_alone_changes():
@@ -117,7 +118,7 @@ def test_compare_report_shows_what_the_ransac_seed_alone_changes():
     runs = {"none": _averaged_runs({0: metrics(0.2), 1: metrics(0.3)}),
             "both": _averaged_runs({0: metrics(0.1), 1: metrics(0.15)})}
     assert runs["none"]["ape_trans_rmse_pct"] == pytest.approx(0.25) and runs["none"]["run_dir"] == "run-0.2"
-    report = format_report({"a": runs}, {}, SemanticsMode.GT, set())
+    report = format_report({"a": runs}, {}, SemanticsMode.GT, {})
     rows = {line.split(" | ")[0]: line.split(" | ") for line in report.splitlines() if line.startswith("| ")}
     assert rows["| change both vs none"][1] == "-50.0%"  # 0.125 against 0.25
     assert rows["| chance: none seed 1 vs seed 0"][1] == "+50.0%"
@@ -125,12 +126,12 @@ def test_compare_report_shows_what_the_ransac_seed_alone_changes():
     # over two sequences the mean's paired table has the chance row too
     other = {"none": _averaged_runs({0: metrics(0.4), 1: metrics(0.6)}),
              "both": _averaged_runs({0: metrics(0.2), 1: metrics(0.3)})}
-    report = format_report({"a": runs, "b": other}, _means({"a": runs, "b": other}), SemanticsMode.GT, set())
+    report = format_report({"a": runs, "b": other}, _means({"a": runs, "b": other}), SemanticsMode.GT, {})
     paired = report[report.index("paired bootstrap interval over the sequences"):]
     assert "| both | -50.0% [-50%, -50%] |" in paired
     assert "| chance: none seed 1 vs seed 0 | +50.0% [+50%, +50%] |" in paired
     single = {"a": {name: _averaged_runs({0: run["runs"]["0"]}) for name, run in runs.items()}}
-    report = format_report(single, {}, SemanticsMode.GT, set())
+    report = format_report(single, {}, SemanticsMode.GT, {})
     assert "chance:" not in report and "may be chance" in report
 
 
@@ -165,3 +166,21 @@ def test_results_name_the_machine_and_libraries():
     description = machine_description()
     assert f"{os.cpu_count()} cores" in description and f"numpy {numpy.__version__}" in description
     assert "gtsam" in description and "OpenCV" in description
+
+
+def test_compare_without_ground_truth_compares_smoothness_in_no_scale(tmp_path):
+    """A recording of one's own: labels but no groundtruth.txt. compare runs every variant and
+    reports scale-free smoothness (each monocular run has its own scale), not accuracy."""
+    recording = shutil.copytree(SAMPLE, tmp_path / "recording")
+    (recording / "groundtruth.txt").unlink()
+    result = semvo("compare", recording, "--out", tmp_path / "cmp", "--ransac-seeds", "0", "-q")
+    assert result.returncode == 0, result.stderr
+    report = (tmp_path / "cmp" / "report.md").read_text()
+    assert "only smoothness is compared" in report and "ATE %" not in report
+    assert "| variant | speed std / mean speed |" in report and "change both vs none" in report
+    runs = json.loads((tmp_path / "cmp" / "metrics.json").read_text())["sequences"]["campus-dynamic-1"]
+    assert set(runs) == {"none", "consistency", "policy", "both"}
+    for metrics in runs.values():
+        assert metrics["ape_trans_rmse_pct"] is None and 0 < metrics["relative_speed_std"] < 1
+    assert runs["both"]["semantic_rejection_rate"] > 0 == runs["none"]["semantic_rejection_rate"]
+    assert (tmp_path / "cmp" / "plots" / "campus-dynamic-1_speed.png").stat().st_size > 1000
