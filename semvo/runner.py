@@ -146,7 +146,7 @@ def run_sequence(
     solver = ProcessSolver() if config.keyframes.adjust_delay_frames > 0 else InlineSolver()
     try:
         # the odometry first: a configuration it refuses leaves no run folder behind
-        odometry = Odometry(config, sequence.camera, solver=solver)
+        odometry = Odometry(config, sequence.camera, classes=sequence.classes, solver=solver)
         folder = RunFolder(run_dir, config, sequence)
     except BaseException:
         solver.close()

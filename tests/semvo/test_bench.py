@@ -184,3 +184,31 @@ def test_compare_without_ground_truth_compares_smoothness_in_no_scale(tmp_path):
         assert metrics["ape_trans_rmse_pct"] is None and 0 < metrics["relative_speed_std"] < 1
     assert runs["both"]["semantic_rejection_rate"] > 0 == runs["none"]["semantic_rejection_rate"]
     assert (tmp_path / "cmp" / "plots" / "campus-dynamic-1_speed.png").stat().st_size > 1000
+
+
+def test_the_gate_reads_label_ids_through_the_sequences_own_class_table(tmp_path):
+    """meta.yaml may number the classes its own way: the same labels under permuted ids give
+    the very same run with the gate on as the original numbering."""
+    import cv2
+    import numpy as np
+    import yaml
+
+    renumbered = shutil.copytree(SAMPLE, tmp_path / "renumbered")
+    meta = yaml.safe_load((renumbered / "meta.yaml").read_text())
+    new_id = {entry["id"]: 100 + (7 * k) % len(meta["classes"]) for k, entry in enumerate(meta["classes"])}
+    for entry in meta["classes"]:
+        entry["id"] = new_id[entry["id"]]
+    (renumbered / "meta.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+    lookup = np.full(256, 255, np.uint8)
+    for old, new in new_id.items():
+        lookup[old] = new
+    for path in (renumbered / "semantics").glob("*.png"):
+        cv2.imwrite(str(path), lookup[cv2.imread(str(path), cv2.IMREAD_UNCHANGED)])
+    for name, folder in (("original", SAMPLE), ("renumbered", renumbered)):
+        result = semvo("run", folder, "--semantics", "gt", "--out", tmp_path / name, "--max-frames", 40, "-q")
+        assert result.returncode == 0, result.stderr
+    original = (tmp_path / "original" / "trajectory.txt").read_text()
+    assert (tmp_path / "renumbered" / "trajectory.txt").read_text() == original
+    rows = (tmp_path / "renumbered" / "stats.csv").read_text().split()[1:]
+    rejected = [int(row.split(",")[4]) for row in rows]
+    assert sum(rejected) > 0  # the gate did drop tracks, by the renumbered ids
