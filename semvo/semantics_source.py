@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from semvo.classes import UNKNOWN_LABEL, ClassTable
 from semvo.config import SemanticsConfig, SemanticsMode
 from semvo.errors import SemvoError
 from semvo.io import Sequence, read_labels
+
+log = logging.getLogger(__name__)
 
 
 def label_reader(sequence: Sequence, config: SemanticsConfig) -> Callable[[int], np.ndarray] | None:
@@ -27,7 +31,7 @@ def label_reader(sequence: Sequence, config: SemanticsConfig) -> Callable[[int],
                 f"{sequence.path}: --semantics gt needs a semantics/ folder; this sequence "
                 f"has none (use --semantics none, or files with --semantics-dir)"
             )
-        return sequence.read_semantics
+        return _warning_of_unknown_ids(sequence.read_semantics, sequence.classes, sequence.path / "semantics")
     if mode is SemanticsMode.FILES:
         if not config.semantics_dir:
             raise SemvoError(
@@ -43,8 +47,37 @@ def label_reader(sequence: Sequence, config: SemanticsConfig) -> Callable[[int],
                 f"(first missing: {missing[0]}.png)"
             )
         shape = (sequence.camera.height, sequence.camera.width)
-        return lambda index: read_labels(folder / f"{sequence.image_paths[index].stem}.png", shape)
+        return _warning_of_unknown_ids(
+            lambda index: read_labels(folder / f"{sequence.image_paths[index].stem}.png", shape),
+            sequence.classes,
+            folder,
+        )
     raise SemvoError(
         "--semantics swaftnet: the SwaftNet segmentation model is not available yet "
         "(it comes with the segmentation issue); use --semantics gt or files"
     )
+
+
+def _warning_of_unknown_ids(
+    read: Callable[[int], np.ndarray], classes: ClassTable, folder: Path
+) -> Callable[[int], np.ndarray]:
+    """`read`, warning once when the first label map read holds ids outside `classes` (other
+    than unknown, 255): the gate takes them as unknown, so labels numbered by another table
+    (e.g. a network's training ids) would pass without a word and the gate would do nothing."""
+    checked = False
+
+    def read_checked(index: int) -> np.ndarray:
+        nonlocal checked
+        labels = read(index)
+        if not checked:
+            checked = True
+            known = np.zeros(256, bool)
+            known[[c.id for c in classes]] = known[UNKNOWN_LABEL] = True
+            foreign = np.flatnonzero(np.bincount(labels.ravel(), minlength=256).astype(bool) & ~known)
+            if len(foreign):
+                shown = ", ".join(map(str, foreign[:8])) + (", ..." if len(foreign) > 8 else "")
+                log.warning(f"{folder}: label ids {shown} (frame {index}) are not in the class table "
+                            f"({classes.source}); they count as unknown")
+        return labels
+
+    return read_checked
