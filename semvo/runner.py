@@ -144,19 +144,22 @@ def run_sequence(
     run_dir = Path(run_dir)
     # Before the prefetch thread starts: the worker is forked (see ProcessSolver).
     solver = ProcessSolver() if config.keyframes.adjust_delay_frames > 0 else InlineSolver()
+    logger = None
     try:
-        # the odometry first: a configuration it refuses leaves no run folder behind
+        # what may refuse the run (the configuration, a viewer without a display) comes before
+        # the run folder, so that a refused run leaves none behind
         odometry = Odometry(config, sequence.camera, classes=sequence.classes, solver=solver)
+        logger = viewer.open(sequence) if viewer is not None else None
         folder = RunFolder(run_dir, config, sequence)
     except BaseException:
+        if logger is not None:
+            logger.close()
         solver.close()
         raise
-    logger = None
     stop = len(sequence) if max_frames is None else min(len(sequence), max_frames)
     status, error = "ok", None
     started = time.perf_counter()
     try:
-        logger = viewer.open(sequence) if viewer is not None else None
         frames = prefetch_frames(sequence, labels=labels, stop=stop, prepare=odometry.prepare)
         for frame in tqdm(
             frames, total=stop, desc=f"semvo run {sequence.name}", unit="frame", disable=quiet, leave=False

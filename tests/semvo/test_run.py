@@ -1,6 +1,7 @@
 """`semvo run` end to end: the run folder, config round trip, failures that keep partial output."""
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -116,6 +117,14 @@ def test_a_threshold_the_camera_cannot_take_is_refused_before_the_run_folder(seq
     result = semvo("run", sequence, "--out", tmp_path / "run", "--config", tmp_path / "c.yaml", "-q")
     assert result.returncode == 1 and "it must stay below 90 deg" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "run").exists()
+
+
+def test_a_live_viewer_without_a_display_is_refused_before_the_run_folder(sequence, tmp_path):
+    env = {key: value for key, value in os.environ.items() if key not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    command = [sys.executable, "-m", "semvo.cli", "run", str(sequence), "--rerun", "--out", tmp_path / "run"]
+    result = subprocess.run(command, capture_output=True, text=True, cwd=REPO_ROOT, env=env)
+    assert result.returncode == 1 and "no display for a live rerun viewer" in result.stderr
+    assert "partial results" not in result.stderr and not (tmp_path / "run").exists()
 
 
 def test_misspelled_config_key_is_an_error(sequence, tmp_path):
