@@ -84,10 +84,34 @@ def _read_single_channel(path, dtype, expected_hw, what: str, format_hint: str) 
 
 
 def read_labels(path: str | Path, expected_hw: tuple[int, int] | None = None) -> np.ndarray:
-    """Read a label map: uint8 single-channel PNG of class ids, 255 = unknown."""
+    """Read a label map: uint8 single-channel PNG of class ids, 255 = unknown. A palette PNG
+    (as many segmentation tools write them) gives its palette indices as the class ids."""
+    indices = _palette_indices(path)
+    if indices is not None:
+        if expected_hw is not None and indices.shape != tuple(expected_hw):
+            raise SequenceError(f"{path}: label map is {indices.shape[1]}x{indices.shape[0]}, expected "
+                                f"{expected_hw[1]}x{expected_hw[0]}")
+        return indices
     return _read_single_channel(
-        path, np.uint8, expected_hw, "label map", "uint8 single-channel PNG without palette"
+        path, np.uint8, expected_hw, "label map", "uint8 single-channel PNG (or a palette PNG)"
     )
+
+
+def _palette_indices(path: str | Path) -> np.ndarray | None:
+    """uint8 [H, W] palette indices of a palette PNG; None for any other file. OpenCV turns a
+    palette PNG into colours, so Pillow reads the indices."""
+    try:
+        with open(path, "rb") as file:
+            header = file.read(26)
+    except OSError:
+        return None
+    # PNG signature, then the IHDR chunk: colour type (byte 25) 3 is a palette image
+    if header[:8] != b"\x89PNG\r\n\x1a\n" or len(header) < 26 or header[25] != 3:
+        return None
+    from PIL import Image
+
+    with Image.open(path) as image:
+        return np.asarray(image, dtype=np.uint8) if image.mode == "P" else None
 
 
 # Label and depth maps: zlib level 1 after PNG's "up" filter (each row minus the one above). On

@@ -26,3 +26,23 @@ def test_label_maps_round_trip(tmp_path):
     labels[:10] = 255
     write_labels(tmp_path / "labels.png", labels)
     np.testing.assert_array_equal(read_labels(tmp_path / "labels.png", (48, 64)), labels)
+
+
+def test_palette_label_pngs_give_their_indices_as_class_ids(tmp_path):
+    import pytest
+    from PIL import Image
+
+    from semvo.errors import SequenceError
+
+    labels = np.random.default_rng(0).integers(0, 17, (30, 40)).astype(np.uint8)
+    labels[:5] = 255
+    image = Image.fromarray(labels, mode="L").convert("P")  # palette indices = the grey levels
+    image.putpalette([v for i in range(256) for v in (i, (7 * i) % 256, (13 * i) % 256)])
+    image.save(tmp_path / "palette.png")
+    assert cv2.imread(str(tmp_path / "palette.png"), cv2.IMREAD_UNCHANGED).ndim == 3  # OpenCV: colours
+    np.testing.assert_array_equal(read_labels(tmp_path / "palette.png", (30, 40)), labels)
+    with pytest.raises(SequenceError, match="label map is 40x30, expected 20x10"):
+        read_labels(tmp_path / "palette.png", (10, 20))
+    cv2.imwrite(str(tmp_path / "colour.png"), np.dstack([labels] * 3))  # colours are not ids
+    with pytest.raises(SequenceError, match=r"must be a uint8 single-channel PNG \(or a palette PNG\)"):
+        read_labels(tmp_path / "colour.png")
