@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
 from semvo.camera import Panorama, load_calibration, save_calibration
@@ -43,10 +44,43 @@ def info(args: argparse.Namespace, quiet: bool = False) -> int:
     for note in sequence.notes:
         print(f"note: {note}")
     if args.check:
+        label_counts = np.zeros(256, np.int64)
         for index in tqdm(range(len(sequence)), desc="checking frames", disable=quiet, unit="frame"):
-            sequence.frame(index, semantics=True, depth=True)
+            frame = sequence.frame(index, semantics=True, depth=True)
+            if frame.semantics is not None:
+                label_counts += np.bincount(frame.semantics.ravel(), minlength=256)
         print(f"all {len(sequence)} frames read without error")
+        if label_counts.any():
+            print(_label_summary(label_counts, sequence.classes))
     return 0
+
+
+def _label_summary(counts: np.ndarray, classes) -> str:
+    """What the label maps hold (`counts` [256]: pixels per id over the frames): each class's
+    share of the labelled pixels (largest first), the dynamic classes together, the unknown
+    (255) share of all pixels, and the ids that the class table does not know."""
+    total, labelled = counts.sum(), counts.sum() - counts[255]
+    shares = sorted(((counts[c.id] / labelled, c.name) for c in classes if counts[c.id]), reverse=True)
+    dynamic = [c for c in classes if c.dynamic]
+    dynamic_share = sum(counts[c.id] for c in dynamic) / labelled if labelled else 0.0
+    indent = " " * 14
+    lines, line = [], "labels:      "
+    for item in [f"{name} {100 * share:.1f}%," for share, name in shares] + ["of the labelled pixels"]:
+        if len(line) + 1 + len(item) > 100:
+            lines.append(line)
+            line = indent[:-1]
+        line += " " + item
+    lines.append(line)
+    names = ", ".join(c.name for c in dynamic)
+    lines.append(f"{indent}dynamic classes ({names}) {100 * dynamic_share:.1f}%; "
+                 f"unknown (255) {100 * counts[255] / total:.1f}% of all pixels")
+    known = {c.id for c in classes} | {255}
+    foreign = [int(i) for i in np.flatnonzero(counts) if i not in known]
+    if foreign:
+        share = 100 * counts[foreign].sum() / total
+        lines.append(f"warning:      label ids {', '.join(map(str, foreign))} ({share:.1f}% of the pixels) "
+                     f"are not in the class table;\n{indent}the semantic gate takes them as unknown")
+    return "\n".join(lines)
 
 
 def calib(args: argparse.Namespace, quiet: bool = False) -> int:
