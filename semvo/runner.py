@@ -19,7 +19,7 @@ from semvo import __version__
 from semvo.backend.solver import InlineSolver, ProcessSolver
 from semvo.config import OdometryConfig, SemanticsMode
 from semvo.config_io import save
-from semvo.errors import SemvoError, describe_error
+from semvo.errors import SemvoError, SequenceError, describe_error
 from semvo.io import Sequence, Trajectory, write_tum
 from semvo.io.output import make_folder
 from semvo.io.prefetch import prefetch_frames
@@ -148,7 +148,10 @@ def run_sequence(
     try:
         # what may refuse the run (the configuration, a viewer without a display) comes before
         # the run folder, so that a refused run leaves none behind
-        odometry = Odometry(config, sequence.camera, classes=sequence.classes, solver=solver)
+        try:
+            odometry = Odometry(config, sequence.camera, classes=sequence.classes, solver=solver)
+        except ValueError as exc:  # e.g. a valid area (calibration and mask) too small to track in
+            raise SequenceError(f"{sequence.path}: {exc}") from exc
         logger = viewer.open(sequence) if viewer is not None else None
         folder = RunFolder(run_dir, config, sequence)
     except BaseException:

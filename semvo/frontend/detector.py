@@ -96,8 +96,9 @@ class FeatureDetector:
         self.mask = erode_mask(camera.valid_mask(), self.config.margin_px)
         rows, cols = np.nonzero(self.mask)
         if len(rows) == 0:
-            raise ValueError(f"the valid area of the {camera.width}x{camera.height} camera is empty "
-                             f"after eroding by {self.config.margin_px} px")
+            raise ValueError(f"the valid area of the {camera.width}x{camera.height} camera (its field of "
+                             f"view and static mask) is empty after eroding by {self.config.margin_px} px "
+                             "(detector.margin_px): too little image to detect corners in")
         self._roi = (int(cols.min()), int(rows.min()), int(cols.max()) + 1, int(rows.max()) + 1)
         centre = getattr(camera, "annulus_center", None)
         self.polar = centre is not None

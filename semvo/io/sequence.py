@@ -192,6 +192,9 @@ class Sequence:
             raise SequenceError(f"{path}: mask is {mask.shape[1]}x{mask.shape[0]}, the calibration "
                                 f"says {self.camera.width}x{self.camera.height}")
         self.camera.set_static_mask(mask if mask.ndim == 2 else mask[:, :, 0])
+        if not self.camera.valid_mask().any():
+            raise SequenceError(f"{path}: the mask leaves no usable pixel in the camera's field of view "
+                                "(nonzero = usable)")
 
     def _estimate_annulus(self) -> None:
         """Annulus = the radii where most pixels are bright in at least one of the first frames."""

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from sequence_factory import texture_panorama
@@ -125,6 +126,16 @@ def test_a_live_viewer_without_a_display_is_refused_before_the_run_folder(sequen
     result = subprocess.run(command, capture_output=True, text=True, cwd=REPO_ROOT, env=env)
     assert result.returncode == 1 and "no display for a live rerun viewer" in result.stderr
     assert "partial results" not in result.stderr and not (tmp_path / "run").exists()
+
+
+def test_a_mask_leaving_too_little_image_to_track_is_a_one_line_error(sequence, tmp_path):
+    masked = shutil.copytree(sequence, tmp_path / "masked")
+    mask = np.zeros((480, 640), np.uint8)
+    mask[237:243, 477:483] = 255  # inside the annulus (r = 160 px), but gone after the detector's margin
+    cv2.imwrite(str(masked / "mask.png"), mask)
+    result = semvo("run", masked, "--out", tmp_path / "run", "-q")
+    assert result.returncode == 1 and "Traceback" not in result.stderr
+    assert "too little image to detect corners in" in result.stderr and not (tmp_path / "run").exists()
 
 
 def test_misspelled_config_key_is_an_error(sequence, tmp_path):

@@ -49,6 +49,14 @@ def test_static_mask_is_applied(tmp_path):
     assert not sequence.camera.valid_mask()[:, :48].any() and sequence.camera.valid_mask()[:, 48:].any()
 
 
+def test_a_mask_that_leaves_no_usable_pixel_is_an_error(tmp_path):
+    root = make_sequence(tmp_path / "seq")
+    mask = np.zeros((HEIGHT, WIDTH), np.uint8)
+    mask[:5, :5] = 255  # usable only outside the lens' ring
+    cv2.imwrite(str(root / "mask.png"), mask)
+    _expect(root, SequenceError, "the mask leaves no usable pixel in the camera's field of view", "mask.png")
+
+
 def _expect(root: Path, error, message: str, name: str | None = None, index: int | None = None):
     with pytest.raises(error, match=message) as caught:
         sequence = Sequence(root)
