@@ -64,6 +64,12 @@ def variant_config(base: OdometryConfig, variant: str, mode: SemanticsMode, sema
     return with_semantics(base, mode, variant, semantics_dir)
 
 
+def _check_ransac_seeds(ransac_seeds: tuple[int, ...]) -> None:
+    """SemvoError unless the RANSAC seeds are distinct and >= 0 (the odometry's `seed`)."""
+    if not ransac_seeds or len(set(ransac_seeds)) != len(ransac_seeds) or min(ransac_seeds) < 0:
+        raise SemvoError(f"--ransac-seeds: need distinct seeds >= 0, got {list(ransac_seeds)}")
+
+
 def _is_run_folder(path: Path) -> bool:
     return (path / "summary.json").is_file() and (path / "trajectory.txt").is_file()
 
@@ -141,8 +147,7 @@ def compare(
     and plots. A sequence's figures are averaged over its seeds."""
     from eval.plots import plot_comparison, plot_speed_profiles
 
-    if not ransac_seeds or len(set(ransac_seeds)) != len(ransac_seeds):
-        raise SemvoError(f"need distinct RANSAC seeds, got {list(ransac_seeds)}")
+    _check_ransac_seeds(ransac_seeds)
     out_dir = make_folder(out_dir)
     base = make_config(preset)
     by_seed: dict[str, dict[str, dict[int, dict]]] = {}  # sequence -> variant -> seed -> metrics
@@ -441,8 +446,7 @@ def bench(
     """Run the benchmark suite (simulated, KITTI excerpt, real-texture cylinder when shared data
     is there) with and without semantics, every run once per RANSAC seed (the odometry's
     `seed`); write `results_path` (markdown) and return it."""
-    if not ransac_seeds or len(set(ransac_seeds)) != len(ransac_seeds):
-        raise SemvoError(f"need distinct RANSAC seeds, got {list(ransac_seeds)}")
+    _check_ransac_seeds(ransac_seeds)
     if frames is not None and frames < 1:
         raise SemvoError(f"--frames must be at least 1, got {frames}")
     # Before the hours of running, not after: where the results go must be writable.

@@ -200,6 +200,8 @@ def simulate_sequence(scenario: Scenario, out_dir: Path, frames: int, seed: int,
         raise SemvoError(f"{out_dir}: output folder exists and is not empty (choose a new one)")
     if frames < 1:
         raise SemvoError(f"--frames must be at least 1, got {frames}")
+    if seed < 0:  # numpy's generators take no negative seed
+        raise SemvoError(f"--seed must be >= 0, got {seed}")
     if pinhole_views < 0:
         raise SemvoError(f"--pinhole-views must be >= 0, got {pinhole_views}")
     if image_format not in ("jpg", "png"):

@@ -96,6 +96,12 @@ def test_info_check_sums_up_the_labels_and_names_ids_of_no_class(tmp_path):
      "folder"),
     # refused before anything is rendered or run, not after hours
     (["bench", "--frames", "0"], "semvo bench: error: --frames must be at least 1, got 0"),
+    (["compare", str(SAMPLE), "--out", "unwritten", "--ransac-seeds", "-1"],
+     "semvo compare: error: --ransac-seeds: need distinct seeds >= 0, got [-1]"),
+    (["bench", "--ransac-seeds", "0", "0"],
+     "semvo bench: error: --ransac-seeds: need distinct seeds >= 0, got [0, 0]"),
+    (["simulate", "unwritten", "--scenario", "campus-static", "--seed", "-3"],
+     "semvo simulate: error: --seed must be >= 0, got -3"),
     (["bench", "--results", "tests"],
      "semvo bench: error: tests: is a folder; the results need a file name (e.g. RESULTS.md)"),
 ])
