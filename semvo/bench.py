@@ -57,11 +57,18 @@ has its own scale, set by its first baseline, so velocity figures in that scale 
 between variants by the scale alone; the angular figure needs no scale."""
 
 
-def variant_config(base: OdometryConfig, variant: str, mode: SemanticsMode, semantics_dir: str | None = None):
-    """`base` for one variant: `none` turns the gate off, the others use `mode` and their gate parts."""
+def variant_config(
+    base: OdometryConfig,
+    variant: str,
+    mode: SemanticsMode,
+    semantics_dir: str | None = None,
+    labels_unfolded: bool = False,
+):
+    """`base` for one variant: `none` turns the gate off, the others use `mode` and their gate
+    parts, with labels from `semantics_dir` (panoramas when `labels_unfolded`) for mode files."""
     if variant == "none":
         return with_semantics(base, SemanticsMode.NONE)
-    return with_semantics(base, mode, variant, semantics_dir)
+    return with_semantics(base, mode, variant, semantics_dir, labels_unfolded)
 
 
 def _check_ransac_seeds(ransac_seeds: tuple[int, ...]) -> None:
@@ -141,6 +148,7 @@ def compare(
     semantics_dir: str | None = None,
     quiet: bool = False,
     ransac_seeds: tuple[int, ...] = COMPARE_RANSAC_SEEDS,
+    labels_unfolded: bool = False,
 ) -> dict:
     """Run (or collect) the variants of every input, each once per RANSAC seed (the odometry's
     `seed`; collected run folders keep the seed they ran with); write report.md, metrics.json
@@ -169,7 +177,7 @@ def compare(
         # Without ground truth (a user's own recording) the report compares smoothness only.
         groundtruths[sequence.name] = sequence.path / "groundtruth.txt" if sequence.groundtruth else None
         for variant in VARIANTS:
-            config = variant_config(base, variant, mode, semantics_dir)
+            config = variant_config(base, variant, mode, semantics_dir, labels_unfolded)
             for seed in ransac_seeds:
                 run_dir = out_dir / "runs" / run_folder_name(sequence.name, variant, seed)
                 summary = run_sequence(sequence, dataclasses.replace(config, seed=seed), run_dir, quiet=quiet)

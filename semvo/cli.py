@@ -131,6 +131,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--semantics-dir", type=Path, help="label PNGs named like the images (--semantics files)"
     )
     run.add_argument(
+        "--labels-unfolded",
+        action="store_true",
+        help="the --semantics-dir PNGs are panoramas (unfolded in semvo's convention, e.g. a "
+        "segmentation network's output on `semvo unfold` images): folded back onto the annular image",
+    )
+    run.add_argument(
         "--gate",
         choices=["both", "consistency", "policy"],
         default="both",
@@ -200,6 +206,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="label source of the runs with semantics (default gt)",
     )
     compare.add_argument("--semantics-dir", type=Path, help="label PNGs for --semantics files")
+    compare.add_argument(
+        "--labels-unfolded",
+        action="store_true",
+        help="the --semantics-dir PNGs are panoramas (unfolded in semvo's convention, e.g. a "
+        "segmentation network's output on `semvo unfold` images): folded back onto the annular image",
+    )
     compare.add_argument("--preset", default="default", help="configuration preset of every run")
     _add_ransac_seeds(
         compare,

@@ -151,7 +151,7 @@ def run(args: argparse.Namespace, quiet: bool = False) -> int:
     if mode == "auto":
         mode = "gt" if sequence.has_semantics else "none"
     semantics_dir = str(args.semantics_dir) if args.semantics_dir else None
-    config = with_semantics(config, mode, args.gate, semantics_dir)
+    config = with_semantics(config, mode, args.gate, semantics_dir, True if args.labels_unfolded else None)
     if args.max_frames is not None and args.max_frames < 1:
         raise SemvoError(f"--max-frames must be at least 1, got {args.max_frames}")
     run_dir = args.out or default_run_dir(sequence)
@@ -183,6 +183,7 @@ def compare(args: argparse.Namespace, quiet: bool = False) -> int:
         str(args.semantics_dir) if args.semantics_dir else None,
         quiet=quiet,
         ransac_seeds=tuple(args.ransac_seeds),
+        labels_unfolded=args.labels_unfolded,
     )
     plots = f" and {args.out / 'plots'}/" if (args.out / "plots").is_dir() else ""
     print(f"wrote {args.out / 'report.md'}, {args.out / 'metrics.json'}{plots}")

@@ -46,6 +46,11 @@ class SemanticsConfig:
     """Label source; `none` runs the very same pipeline with the semantic gate off."""
     semantics_dir: str | None = None
     """Folder of label PNGs named like the images, for mode `files`."""
+    labels_unfolded: bool = False
+    """Mode `files`: the label PNGs are panoramas (unfolded in semvo's convention, 360 deg wide,
+    over the calibration's valid band, any size; sequences/README.md), as a segmentation network
+    run on unfolded panoramas writes them (DS-PASS); each is folded back onto the annular image
+    (nearest, 255 where nothing maps) as it is read."""
     gate: SemanticGateConfig = field(default_factory=SemanticGateConfig)
     """The gate's two parts (label consistency, class policy), switchable separately."""
     release_rejected_tracks: bool = True
@@ -261,14 +266,20 @@ GATE_PARTS: dict[str, tuple[bool, bool]] = {
 
 
 def with_semantics(
-    config: OdometryConfig, mode: SemanticsMode | str, gate: str = "both", semantics_dir: str | None = None
+    config: OdometryConfig,
+    mode: SemanticsMode | str,
+    gate: str = "both",
+    semantics_dir: str | None = None,
+    labels_unfolded: bool | None = None,
 ) -> OdometryConfig:
-    """`config` with its label source `mode` and the parts of the semantic gate named by `gate`."""
+    """`config` with its label source `mode` and the parts of the semantic gate named by `gate`
+    (`semantics_dir` and `labels_unfolded` replace the configuration's when given)."""
     consistency, class_policy = GATE_PARTS[gate]
     semantics = dataclasses.replace(
         config.semantics,
         mode=SemanticsMode(mode),
         semantics_dir=semantics_dir or config.semantics.semantics_dir,
+        labels_unfolded=config.semantics.labels_unfolded if labels_unfolded is None else labels_unfolded,
         gate=dataclasses.replace(config.semantics.gate, consistency=consistency, class_policy=class_policy),
     )
     return dataclasses.replace(config, semantics=semantics)

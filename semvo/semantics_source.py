@@ -47,11 +47,19 @@ def label_reader(sequence: Sequence, config: SemanticsConfig) -> Callable[[int],
                 f"(first missing: {missing[0]}.png)"
             )
         shape = (sequence.camera.height, sequence.camera.width)
-        return _warning_of_unknown_ids(
-            lambda index: read_labels(folder / f"{sequence.image_paths[index].stem}.png", shape),
-            sequence.classes,
-            folder,
-        )
+        first = folder / f"{sequence.image_paths[0].stem}.png"
+        first_shape = None if config.labels_unfolded else read_labels(first).shape
+        if first_shape is not None and first_shape != shape:  # said before the run, not in it
+            height, width = first_shape
+            raise SemvoError(f"{first}: label map is {width}x{height}, the camera is {shape[1]}x{shape[0]}; "
+                             "for labels of unfolded panoramas add --labels-unfolded")
+        if config.labels_unfolded:
+            def read(index: int) -> np.ndarray:
+                return _folded(folder / f"{sequence.image_paths[index].stem}.png", sequence.camera)
+        else:
+            def read(index: int) -> np.ndarray:
+                return read_labels(folder / f"{sequence.image_paths[index].stem}.png", shape)
+        return _warning_of_unknown_ids(read, sequence.classes, folder)
     raise SemvoError(
         "--semantics swaftnet: the SwaftNet segmentation model is not available yet "
         "(it comes with the segmentation issue); use --semantics gt or files"
@@ -81,3 +89,16 @@ def _warning_of_unknown_ids(
         return labels
 
     return read_checked
+
+
+def _folded(path: Path, camera) -> np.ndarray:
+    """The panorama label map at `path` folded back onto `camera`'s annular image, uint8 [H, W]."""
+    from semvo.camera import Panorama
+
+    panorama = read_labels(path)
+    height, width = panorama.shape
+    try:
+        unfolding = Panorama.for_camera(camera, width, height)  # tables built once per size
+    except ValueError as exc:
+        raise SemvoError(f"{path}: cannot fold this {width}x{height} panorama back: {exc}") from exc
+    return unfolding.fold_labels(panorama)
