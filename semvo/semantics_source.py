@@ -19,8 +19,10 @@ log = logging.getLogger(__name__)
 def label_reader(sequence: Sequence, config: SemanticsConfig) -> Callable[[int], np.ndarray] | None:
     """A function frame index -> annular label map uint8 [H, W] (255 = unknown), or None for `none`.
 
-    gt: the sequence's semantics/ folder; files: `config.semantics_dir`, one PNG per image stem;
-    swaftnet: the segmentation model (not available yet).
+    gt: the sequence's semantics/ folder; files: `config.semantics_dir`, one PNG per image stem
+    (annular label maps, or with `config.labels_unfolded` panoramas, folded back as read);
+    swaftnet: the segmentation model (not available yet). Ids the class table does not know
+    get one warning.
     """
     mode = config.mode
     if mode is SemanticsMode.NONE:
