@@ -23,6 +23,7 @@ from semvo.errors import SemvoError
 from semvo.io import Sequence
 from semvo.io.output import OutputError, make_folder
 from semvo.runner import run_sequence
+from semvo.semantics_source import label_reader
 
 VARIANTS = ("none", *GATE_PARTS)
 """`none` (semantic gate off) and every gate variant of GATE_PARTS, in report order."""
@@ -160,6 +161,11 @@ def compare(
     base = make_config(preset)
     by_seed: dict[str, dict[str, dict[int, dict]]] = {}  # sequence -> variant -> seed -> metrics
     groundtruths: dict[str, Path] = {}
+    to_run_paths = [Path(p) for p in inputs if not _is_run_folder(Path(p))]
+    gated = variant_config(base, "both", mode, semantics_dir, labels_unfolded).semantics
+    for path in to_run_paths:  # every input and its labels are checked before hours of runs
+        label_reader(Sequence(path), gated)
+    to_run, done = len(VARIANTS) * len(ransac_seeds) * len(to_run_paths), 0
     for path in inputs:
         path = Path(path)
         if _is_run_folder(path):
@@ -180,7 +186,10 @@ def compare(
             config = variant_config(base, variant, mode, semantics_dir, labels_unfolded)
             for seed in ransac_seeds:
                 run_dir = out_dir / "runs" / run_folder_name(sequence.name, variant, seed)
-                summary = run_sequence(sequence, dataclasses.replace(config, seed=seed), run_dir, quiet=quiet)
+                done += 1
+                label = f"[{done}/{to_run}] {sequence.name} {variant} seed {seed}"
+                summary = run_sequence(sequence, dataclasses.replace(config, seed=seed), run_dir, quiet=quiet,
+                                       progress_label=label)
                 by_seed.setdefault(sequence.name, {}).setdefault(variant, {})[seed] = _run_metrics(
                     run_dir, groundtruths[sequence.name], summary
                 )
@@ -484,17 +493,21 @@ def bench(
             )
         entries.append((folder, False, None))
     rows = []
-    for folder, dynamic, semantics in entries:
+    plan = [(folder, dynamic, ["none"] + (["consistency", "policy", "both"] if dynamic else
+                                          ["both"] if semantics else []))
+            for folder, dynamic, semantics in entries]
+    to_run, done = len(ransac_seeds) * sum(len(variants) for _, _, variants in plan), 0
+    for folder, dynamic, variants in plan:
         sequence = Sequence(folder)
-        variants = ["none"] + (
-            ["consistency", "policy", "both"] if dynamic else ["both"] if semantics else []
-        )
         for variant in variants:
             config = variant_config(base, variant, SemanticsMode.GT)
             for ransac_seed in ransac_seeds:
                 config = dataclasses.replace(config, seed=ransac_seed)
                 run_dir = runs_root / run_folder_name(folder.name, variant, ransac_seed)
-                summary = run_sequence(sequence, config, run_dir, quiet=quiet)
+                done += 1
+                summary = run_sequence(sequence, config, run_dir, quiet=quiet,
+                                       progress_label=f"[{done}/{to_run}] {folder.name} {variant} "
+                                                      f"seed {ransac_seed}")
                 rows.append({**summary, "sequence": folder.name, "variant": variant, "dynamic": dynamic,
                              "ransac_seed": ransac_seed})
     text = format_results(rows)

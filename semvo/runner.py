@@ -133,10 +133,12 @@ def run_sequence(
     quiet: bool = False,
     max_frames: int | None = None,
     viewer: RerunOptions | None = None,
+    progress_label: str | None = None,
 ) -> dict:
     """Run the odometry over `sequence` into `run_dir`; returns the summary (also written).
 
-    `viewer`: log to rerun (a live viewer and/or an .rrd file) while running."""
+    `viewer`: log to rerun (a live viewer and/or an .rrd file) while running. `progress_label`:
+    the progress bar's text (default "semvo run NAME"), e.g. which of a suite's runs this is."""
     if config.semantics.mode is not SemanticsMode.NONE and config.semantics.mode is not None:
         labels = label_reader(sequence, config.semantics)
     else:
@@ -165,7 +167,8 @@ def run_sequence(
     try:
         frames = prefetch_frames(sequence, labels=labels, stop=stop, prepare=odometry.prepare)
         for frame in tqdm(
-            frames, total=stop, desc=f"semvo run {sequence.name}", unit="frame", disable=quiet, leave=False
+            frames, total=stop, desc=progress_label or f"semvo run {sequence.name}", unit="frame",
+            disable=quiet, leave=False,
         ):
             for row in odometry.step(frame):
                 folder.add_stats(row)

@@ -212,3 +212,10 @@ def test_the_gate_reads_label_ids_through_the_sequences_own_class_table(tmp_path
     rows = (tmp_path / "renumbered" / "stats.csv").read_text().split()[1:]
     rejected = [int(row.split(",")[4]) for row in rows]
     assert sum(rejected) > 0  # the gate did drop tracks, by the renumbered ids
+
+
+def test_compare_numbers_its_runs_in_the_progress_bars(tmp_path):
+    result = semvo("compare", SAMPLE, "--out", tmp_path / "cmp", "--ransac-seeds", "0")
+    assert result.returncode == 0, result.stderr
+    for k, variant in enumerate(("none", "consistency", "policy", "both"), start=1):
+        assert f"[{k}/4] campus-dynamic-1 {variant} seed 0" in result.stderr

@@ -138,6 +138,12 @@ def test_a_mask_leaving_too_little_image_to_track_is_a_one_line_error(sequence, 
     assert "too little image to detect corners in" in result.stderr and not (tmp_path / "run").exists()
 
 
+def test_compare_without_the_label_source_is_refused_before_any_run(sequence, tmp_path):
+    result = semvo("compare", sequence, "--out", tmp_path / "cmp", "-q")  # gt labels, but it has none
+    assert result.returncode == 1 and "--semantics gt needs a semantics/ folder" in result.stderr
+    assert not (tmp_path / "cmp" / "runs").exists()
+
+
 def test_misspelled_config_key_is_an_error(sequence, tmp_path):
     (tmp_path / "c.yaml").write_text("tracking:\n  min_inlier: 5\n")
     result = semvo("run", sequence, "--out", tmp_path / "run", "--config", tmp_path / "c.yaml")
