@@ -157,14 +157,14 @@ def compare(
     from eval.plots import plot_comparison, plot_speed_profiles
 
     _check_ransac_seeds(ransac_seeds)
-    out_dir = make_folder(out_dir)
     base = make_config(preset)
-    by_seed: dict[str, dict[str, dict[int, dict]]] = {}  # sequence -> variant -> seed -> metrics
-    groundtruths: dict[str, Path] = {}
     to_run_paths = [Path(p) for p in inputs if not _is_run_folder(Path(p))]
     gated = variant_config(base, "both", mode, semantics_dir, labels_unfolded).semantics
     for path in to_run_paths:  # every input and its labels are checked before hours of runs
         label_reader(Sequence(path), gated)
+    out_dir = make_folder(out_dir)
+    by_seed: dict[str, dict[str, dict[int, dict]]] = {}  # sequence -> variant -> seed -> metrics
+    groundtruths: dict[str, Path] = {}
     to_run, done = len(VARIANTS) * len(ransac_seeds) * len(to_run_paths), 0
     for path in inputs:
         path = Path(path)

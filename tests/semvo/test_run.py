@@ -141,7 +141,7 @@ def test_a_mask_leaving_too_little_image_to_track_is_a_one_line_error(sequence, 
 def test_compare_without_the_label_source_is_refused_before_any_run(sequence, tmp_path):
     result = semvo("compare", sequence, "--out", tmp_path / "cmp", "-q")  # gt labels, but it has none
     assert result.returncode == 1 and "--semantics gt needs a semantics/ folder" in result.stderr
-    assert not (tmp_path / "cmp" / "runs").exists()
+    assert not (tmp_path / "cmp").exists()
 
 
 def test_misspelled_config_key_is_an_error(sequence, tmp_path):
