@@ -97,6 +97,11 @@ class ClassTable:
     def dynamic_ids(self) -> list[int]:
         return [c.id for c in self.classes if c.dynamic]
 
+    def foreign_ids(self, counts: np.ndarray) -> list[int]:
+        """The ids with pixels in `counts` ([256] pixels per label id) that are neither a class
+        of this table nor unknown (255), ascending."""
+        return [int(i) for i in np.flatnonzero(counts) if i != UNKNOWN_LABEL and i not in self._by_id]
+
     def palette(self) -> np.ndarray:
         """[256, 3] uint8 RGB colour of every label id (black for unused ids and 255)."""
         palette = np.zeros((256, 3), dtype=np.uint8)

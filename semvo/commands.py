@@ -9,6 +9,7 @@ import numpy as np
 from tqdm import tqdm
 
 from semvo.camera import Panorama, load_calibration, save_calibration
+from semvo.classes import UNKNOWN_LABEL
 from semvo.errors import SemvoError
 from semvo.io import Sequence, read_image, read_labels, write_image, write_labels
 from semvo.io.output import make_folder
@@ -59,7 +60,7 @@ def _label_summary(counts: np.ndarray, classes) -> str:
     """What the label maps hold (`counts` [256]: pixels per id over the frames): each class's
     share of the labelled pixels (largest first), the dynamic classes together, the unknown
     (255) share of all pixels, and the ids that the class table does not know."""
-    total, labelled = counts.sum(), counts.sum() - counts[255]
+    total, labelled = counts.sum(), counts.sum() - counts[UNKNOWN_LABEL]
     shares = sorted(((counts[c.id] / labelled, c.name) for c in classes if counts[c.id]), reverse=True)
     dynamic = [c for c in classes if c.dynamic]
     dynamic_share = sum(counts[c.id] for c in dynamic) / labelled if labelled else 0.0
@@ -73,9 +74,8 @@ def _label_summary(counts: np.ndarray, classes) -> str:
     lines.append(line)
     names = ", ".join(c.name for c in dynamic)
     lines.append(f"{indent}dynamic classes ({names}) {100 * dynamic_share:.1f}%; "
-                 f"unknown (255) {100 * counts[255] / total:.1f}% of all pixels")
-    known = {c.id for c in classes} | {255}
-    foreign = [int(i) for i in np.flatnonzero(counts) if i not in known]
+                 f"unknown (255) {100 * counts[UNKNOWN_LABEL] / total:.1f}% of all pixels")
+    foreign = classes.foreign_ids(counts)
     if foreign:
         share = 100 * counts[foreign].sum() / total
         lines.append(f"warning:      label ids {', '.join(map(str, foreign))} ({share:.1f}% of the pixels) "

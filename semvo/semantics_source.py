@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from semvo.classes import UNKNOWN_LABEL, ClassTable
+from semvo.classes import ClassTable
 from semvo.config import SemanticsConfig, SemanticsMode
 from semvo.errors import SemvoError
 from semvo.io import Sequence, read_labels
@@ -81,10 +81,8 @@ def _warning_of_unknown_ids(
         labels = read(index)
         if not checked:
             checked = True
-            known = np.zeros(256, bool)
-            known[[c.id for c in classes]] = known[UNKNOWN_LABEL] = True
-            foreign = np.flatnonzero(np.bincount(labels.ravel(), minlength=256).astype(bool) & ~known)
-            if len(foreign):
+            foreign = classes.foreign_ids(np.bincount(labels.ravel(), minlength=256))
+            if foreign:
                 shown = ", ".join(map(str, foreign[:8])) + (", ..." if len(foreign) > 8 else "")
                 log.warning(f"{folder}: label ids {shown} (frame {index}) are not in the class table "
                             f"({classes.source}); they count as unknown")

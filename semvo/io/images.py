@@ -76,11 +76,16 @@ def _read_single_channel(path, dtype, expected_hw, what: str, format_hint: str) 
         raise SequenceError(
             f"{path}: a {what} must be a {format_hint}, found shape {data.shape} of {data.dtype}"
         )
-    if expected_hw is not None and data.shape != tuple(expected_hw):
+    _check_size(path, data, expected_hw, what)
+    return data
+
+
+def _check_size(path, data: np.ndarray, expected_hw: tuple[int, int] | None, what: str) -> None:
+    """SequenceError naming the file when `data` [H, W] is not `expected_hw` (None: any size)."""
+    if expected_hw is not None and data.shape[:2] != tuple(expected_hw):
         raise SequenceError(
             f"{path}: {what} is {data.shape[1]}x{data.shape[0]}, expected {expected_hw[1]}x{expected_hw[0]}"
         )
-    return data
 
 
 def read_labels(path: str | Path, expected_hw: tuple[int, int] | None = None) -> np.ndarray:
@@ -88,9 +93,7 @@ def read_labels(path: str | Path, expected_hw: tuple[int, int] | None = None) ->
     (as many segmentation tools write them) gives its palette indices as the class ids."""
     indices = _palette_indices(path)
     if indices is not None:
-        if expected_hw is not None and indices.shape != tuple(expected_hw):
-            raise SequenceError(f"{path}: label map is {indices.shape[1]}x{indices.shape[0]}, expected "
-                                f"{expected_hw[1]}x{expected_hw[0]}")
+        _check_size(path, indices, expected_hw, "label map")
         return indices
     return _read_single_channel(
         path, np.uint8, expected_hw, "label map", "uint8 single-channel PNG (or a palette PNG)"
