@@ -23,7 +23,7 @@ from semvo.errors import SemvoError, SequenceError, describe_error
 from semvo.io import Sequence, Trajectory, write_tum
 from semvo.io.output import make_folder
 from semvo.io.prefetch import prefetch_frames
-from semvo.pipeline import FrameStats, Odometry, OdometryResult
+from semvo.odometry import FrameStats, Odometry, OdometryResult
 from semvo.semantics_source import label_reader
 
 STATS_COLUMNS = [name for name in FrameStats.__dataclass_fields__]

@@ -283,3 +283,39 @@ class SemanticGate:
                 dropped = dropped & ~movable
         rejected = inconsistent | dropped
         return GateResult(~rejected, inconsistent, dropped, int(rejected.sum()), probation & ~rejected)
+
+
+class MotionProbation:
+    """The tracks on probation (`policy_verifies_motion`): tracks of classes that can move, kept
+    while the geometry shows them static, and those caught moving, which are dropped for good.
+
+    The gate names the tracks on probation each frame (`GateResult.on_probation`); the odometry
+    reports a probation track whose landmark disagrees with the geometry (`catch`).
+    """
+
+    def __init__(self) -> None:
+        self._movable_ids: set[int] = set()  # by the latest verdict
+        self._caught_ids: set[int] = set()
+
+    def note(self, ids: np.ndarray, gate: GateResult) -> np.ndarray:
+        """Update the movable set from this frame's verdict on the tracks `ids` [N]; returns
+        bool [N], the tracks caught moving earlier (to be dropped)."""
+        if gate.on_probation.any() or self._movable_ids:
+            self._movable_ids.difference_update(ids[gate.usable & ~gate.on_probation].tolist())
+            self._movable_ids.update(ids[gate.on_probation].tolist())
+        if not self._caught_ids:
+            return np.zeros(len(ids), dtype=bool)
+        return np.isin(ids, np.fromiter(self._caught_ids, np.int64))
+
+    def catch(self, track_id: int) -> bool:
+        """The landmark of track `track_id` disagreed with the geometry: whether the track was on
+        probation, i.e. is caught moving now (its landmark and track are to be dropped)."""
+        if track_id not in self._movable_ids:
+            return False
+        self._movable_ids.discard(track_id)
+        self._caught_ids.add(track_id)
+        return True
+
+    def forget(self, track_ids: list[int]) -> None:
+        """The tracks `track_ids` were removed from the tracker: no need to recognise them again."""
+        self._caught_ids.difference_update(track_ids)

@@ -51,14 +51,14 @@ from semvo.errors import SemvoError
 from semvo.io.output import make_folder
 from semvo.viz.view import display_available
 
-if TYPE_CHECKING:  # semvo.pipeline pulls in gtsam: not needed to import semvo.viz
+if TYPE_CHECKING:  # semvo.odometry pulls in gtsam: not needed to import semvo.viz
     from semvo.io import Frame
-    from semvo.pipeline import FrameInfo, Odometry
+    from semvo.odometry import FrameInfo, Odometry
 
 log = logging.getLogger(__name__)
 
 TRACKED, INLIER, OUTLIER, REJECTED_BY_SEMANTICS = range(4)
-"""The semvo.pipeline.TrackState codes (a test checks they agree)."""
+"""The semvo.odometry.TrackState codes (a test checks they agree)."""
 STATE_COLORS = np.array([(160, 160, 160), (0, 220, 0), (230, 0, 0), (255, 0, 255)], dtype=np.uint8)
 STATE_COLORS.setflags(write=False)
 """[4, 3] RGB by TrackState code: tracked grey, inlier green, RANSAC outlier red, rejected magenta."""

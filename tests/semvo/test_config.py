@@ -9,7 +9,7 @@ import pytest
 from semvo.config import PRESETS, OdometryConfig, make_config
 from semvo.config_io import ConfigError
 from semvo.io import Sequence
-from semvo.pipeline import Odometry
+from semvo.odometry import Odometry
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sequences" / "sample"
 NEGATIVE_ALLOWED = {"tracker.min_ncc"}  # an NCC threshold: -1 is the bottom of its range (no check)

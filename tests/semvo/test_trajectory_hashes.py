@@ -19,7 +19,7 @@ import pytest
 from semvo.backend.solver import InlineSolver
 from semvo.config import make_config, with_semantics
 from semvo.io import Sequence, Trajectory, write_tum
-from semvo.pipeline import Odometry
+from semvo.odometry import Odometry
 from semvo.runner import run_sequence
 from semvo.semantics_source import label_reader
 

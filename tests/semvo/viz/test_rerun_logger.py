@@ -16,7 +16,7 @@ from semvo.config import make_config
 from semvo.errors import SemvoError
 from semvo.frontend.tracks import Tracks
 from semvo.io import Frame, Sequence
-from semvo.pipeline import FrameInfo, Odometry, TrackState
+from semvo.odometry import FrameInfo, Odometry, TrackState
 from semvo.sim.cylinder import write_cylinder_sequence
 from semvo.viz import STATE_COLORS, RerunLogger
 from semvo.viz.rerun_logger import TRAJECTORY_PIECE

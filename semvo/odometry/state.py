@@ -1,4 +1,5 @@
-"""The odometry's data: per-frame stats and viewer info, keyframes and segments, the result.
+"""The odometry's data: per-frame stats and viewer info, keyframes, segments and the frames
+attached to them, the frames kept for later posing, the result.
 
 Poses are T_world_cam (4x4) in the run's world frame, or T_seg_cam in a segment's own frame
 (its first keyframe at the origin, first baseline of length 1; `Segment.sim3_world_seg` maps it).
@@ -7,13 +8,19 @@ Poses are T_world_cam (4x4) in the run's world frame, or T_seg_cam in a segment'
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import IntEnum
+from enum import Enum, IntEnum
+from typing import NamedTuple
 
 import numpy as np
 
 from semvo.backend import PoseGraph
 from semvo.geometry import invert_transform
 from semvo.pose_math import Sim3, blend_poses
+
+
+class State(Enum):
+    INITIALISING = "initialising"
+    TRACKING = "tracking"
 
 
 @dataclass
@@ -95,6 +102,52 @@ class Keyframe:
         self.T_kf_previous = invert_transform(self.T_seg_cam) @ previous.T_seg_cam
 
 
+class AttachedFrame(NamedTuple):
+    """A tracked frame recorded in its segment by its pose relative to a keyframe."""
+
+    frame_index: int
+    t: float
+    kf_id: int
+    T_kf_cam: np.ndarray
+    """[4, 4] the frame's pose in the frame of keyframe `kf_id`."""
+
+
+@dataclass
+class PendingFrame:
+    """A frame observed while initialising: kept to get its pose once the map exists."""
+
+    frame_index: int
+    t: float
+    ids: np.ndarray
+    """[N] ids of its usable tracks."""
+    bearings: np.ndarray
+    """[N, 3] their unit bearings (camera frame)."""
+
+
+@dataclass
+class TrackedFrame:
+    """A posed frame's usable observations and `position`, its entry in `Segment.frames`: kept
+    for a frame tracked since the last keyframe, to pose it again once the next keyframe's
+    bundle adjustment has refined the map, and for a frame resectioned while initialising, to
+    adjust it with the initial map."""
+
+    frame_index: int
+    t: float
+    ids: np.ndarray
+    """[N] ids of its usable tracks."""
+    bearings: np.ndarray
+    """[N, 3] their unit bearings (camera frame)."""
+    position: int
+
+
+class Interval(NamedTuple):
+    """Two consecutive keyframes and the frames tracked between them."""
+
+    previous: Keyframe
+    keyframe: Keyframe
+    tracked: list[TrackedFrame]
+
+
 @dataclass
 class Segment:
     """One continuously tracked stretch: its keyframes, landmarks and attached frames."""
@@ -103,8 +156,8 @@ class Segment:
     sim3_world_seg: Sim3
     keyframes: list[Keyframe] = field(default_factory=list)
     points_seg: dict[int, np.ndarray] = field(default_factory=dict)
-    frames: list[tuple[int, float, int, np.ndarray]] = field(default_factory=list)
-    """(frame index, t, keyframe id, T_kf_cam) of every tracked frame."""
+    frames: list[AttachedFrame] = field(default_factory=list)
+    """Every tracked frame, attached to a keyframe."""
     pose_graph: PoseGraph = field(default_factory=PoseGraph)
     final_keyframes: int = 0
     """Keyframes that left the window: their poses are final and in the pose graph."""

@@ -18,12 +18,22 @@ from semvo.geometry import so3_exp, so3_log
 from semvo.io import Frame, Sequence
 from semvo.io.images import read_image
 from semvo.io.prefetch import prefetch_frames
-from semvo.odometry_data import Keyframe, Segment, TrackState, frame_poses
-from semvo.pipeline import Odometry, _Reposing, _seen_twice, _Tracked, window_problem
+from semvo.odometry import Odometry, window_problem
+from semvo.odometry.adjuster import Reposing
+from semvo.odometry.map import seen_twice
+from semvo.odometry.state import (
+    AttachedFrame,
+    Interval,
+    Keyframe,
+    Segment,
+    TrackedFrame,
+    TrackState,
+    frame_poses,
+)
 from semvo.pose_math import Sim3, blend_poses, predict_speed
 from semvo.sim.cylinder import CylinderWorld, smooth_path_T_world_cam, write_cylinder_sequence
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
+REPO_ROOT = Path(__file__).resolve().parents[3]
 CALIB_640 = REPO_ROOT / "sequences" / "calib" / "semvo_pal_640x480.yaml"
 
 
@@ -267,16 +277,17 @@ def test_frames_between_keyframes_are_posed_again_against_the_optimised_map():
         T_off = T_true.copy()
         T_off[:3, 3] += (0.05, -0.03, 0.02)  # as tracked against the map before the adjustment
         T_off[:3, :3] = so3_exp(np.radians([0.4, 0.0, 0.0])) @ T_off[:3, :3]
-        segment.frames.append((i, 0.1 * i, 0, T_off))
-        tracked.append(_Tracked(i, 0.1 * i, ids, bearings, len(segment.frames) - 1))
+        segment.frames.append(AttachedFrame(i, 0.1 * i, 0, T_off))
+        tracked.append(TrackedFrame(i, 0.1 * i, ids, bearings, len(segment.frames) - 1))
         truths.append(T_true)
-    before = [entry[3].copy() for entry in segment.frames]
-    reposing = _Reposing(segment, ReposeJob(threshold_deg=odometry.ransac.threshold_deg, min_inliers=10))
-    odometry._repose_between(segment, [(a, b, tracked)], ids[:150], reposing)
-    odometry._reposing = dataclasses.replace(reposing, ticket=odometry.solver.submit(reposing.job))
+    before = [entry.T_kf_cam.copy() for entry in segment.frames]
+    adjuster = odometry.adjuster
+    reposing = Reposing(segment, ReposeJob(threshold_deg=adjuster.threshold_deg, min_inliers=10))
+    adjuster.repose_between(segment, [Interval(a, b, tracked)], ids[:150], reposing)
+    adjuster.submit_reposing(reposing)
     # the solver has the job: the frames keep their poses until it is taken
-    assert all(np.array_equal(entry[3], T) for entry, T in zip(segment.frames, before, strict=True))
-    odometry._take_reposes()
+    assert all(np.array_equal(entry.T_kf_cam, T) for entry, T in zip(segment.frames, before, strict=True))
+    adjuster.take_reposes()
     for (frame_index, _, kf_id, T_kf_cam), T_true in zip(segment.frames, truths, strict=True):
         assert kf_id == 0
         np.testing.assert_allclose(T_kf_cam, T_true, atol=1e-6, err_msg=f"frame {frame_index}")
@@ -310,16 +321,16 @@ def test_initial_map_is_adjusted_with_the_frames_seen_while_initialising():
     b = Keyframe(1, 5, 0.5, T_b_off, dict(zip(ids.tolist(), bearings_at(T_b_true), strict=True)))
     mapped = points + rng.normal(0.0, 0.05, points.shape)
     segment = Segment(0, Sim3.identity(), keyframes=[a, b], points_seg=dict(enumerate(mapped)))
-    segment.frames = [(0, 0.0, 0, np.eye(4))]
+    segment.frames = [AttachedFrame(0, 0.0, 0, np.eye(4))]
     tracked = []
     for i in (1, 2, 3, 4):
         T_off = truth(i)
         T_off[:3, 3] += rng.normal(0.0, 0.02, 3)  # as resectioned from the noisy map
-        segment.frames.append((i, 0.1 * i, 0, T_off))
-        tracked.append(_Tracked(i, 0.1 * i, ids, bearings_at(truth(i)), len(segment.frames) - 1))
-    segment.frames.append((5, 0.5, 1, np.eye(4)))
+        segment.frames.append(AttachedFrame(i, 0.1 * i, 0, T_off))
+        tracked.append(TrackedFrame(i, 0.1 * i, ids, bearings_at(truth(i)), len(segment.frames) - 1))
+    segment.frames.append(AttachedFrame(5, 0.5, 1, np.eye(4)))
     error_before = np.linalg.norm(mapped - points, axis=1).mean()
-    odometry._adjust_initial_map(segment, tracked)
+    odometry.initializer.adjust_initial_map(segment, tracked)
     np.testing.assert_array_equal(a.T_seg_cam, truth(0))
     np.testing.assert_allclose(b.T_seg_cam, T_b_true, atol=1e-4)
     for (frame_index, _, kf_id, T_kf_cam), item in zip(segment.frames[1:5], tracked, strict=True):
@@ -333,8 +344,8 @@ def test_seen_twice_keeps_the_tracks_two_keyframes_observe():
     bearing = np.array([0.0, 0.0, 1.0])
     keyframes = [Keyframe(k, k, 0.1 * k, np.eye(4), {i: bearing for i in seen})
                  for k, seen in enumerate([(1, 2, 3), (2, 3, 4), (3, 5)])]
-    np.testing.assert_array_equal(_seen_twice(keyframes), [2, 3])
-    assert len(_seen_twice([])) == 0
+    np.testing.assert_array_equal(seen_twice(keyframes), [2, 3])
+    assert len(seen_twice([])) == 0
 
 
 def test_posing_frames_again_lowers_the_velocity_error(cylinder_sequence):
@@ -382,7 +393,7 @@ def test_landmarks_whose_tracks_were_lost_are_found_again(cylinder_sequence, ref
         return
     assert back.sum() > 0.6 * len(cut_ids)
     # They are where the frame's pose projects their landmarks.
-    T_seg_cam = odometry._last_good[-1][1]  # the first segment is the world
+    T_seg_cam = odometry.motion.history[-1][1]  # the first segment is the world
     points = np.array([segment.points_seg[int(i)] for i in odometry.tracker.tracks.ids[back]])
     projected, _ = sequence.camera.project((points - T_seg_cam[:3, 3]) @ T_seg_cam[:3, :3])
     errors = np.linalg.norm(odometry.tracker.tracks.pixels[back] - projected, axis=1)
@@ -482,7 +493,7 @@ def test_initialisation_tries_a_shorter_baseline_when_the_longest_fails():
     def first_success(max_references: int) -> tuple[int | None, Odometry]:
         odometry = Odometry(make_config("default", {"init": {"max_references": max_references}}), camera)
         for frame, bearings in zip(frames, observations, strict=True):
-            if odometry._initialise(frame, ids, bearings):
+            if odometry.initialise(frame, ids, bearings):
                 return frame.index, odometry
         return None, odometry
 
@@ -634,19 +645,19 @@ def test_posing_frames_again_later_in_the_solver_changes_nothing(cylinder_sequen
     """The frames posed again after an adjustment take their poses at the next one: the same
     trajectory as taking them at once, and as posing every frame tracked meanwhile here
     (nothing but the trajectory reads them in between)."""
-    import semvo.pipeline as pipeline
+    import semvo.odometry.adjuster as adjuster
 
     sequence = Sequence(cylinder_sequence)
     config = make_config("default", {"keyframes": {"adjust_delay_frames": 3}})
     deferred, _ = run(sequence, config)
-    apply = pipeline.Odometry._apply_adjustment
+    submit = adjuster.Adjuster.submit_reposing
 
-    def apply_and_take(self, adjustment):
-        apply(self, adjustment)
-        self._take_reposes()
+    def submit_and_take(self, reposing):
+        submit(self, reposing)
+        self.take_reposes()
 
-    monkeypatch.setattr(pipeline.Odometry, "_apply_adjustment", apply_and_take)
-    monkeypatch.setattr(pipeline, "_PRIOR_FRAMES", 1 << 20)
+    monkeypatch.setattr(adjuster.Adjuster, "submit_reposing", submit_and_take)
+    monkeypatch.setattr(adjuster, "PRIOR_FRAMES", 1 << 20)
     at_once, _ = run(sequence, config)
     assert np.array_equal(deferred.poses_T_world_cam, at_once.poses_T_world_cam)
     assert np.array_equal(deferred.keyframe_poses_T_world_cam, at_once.keyframe_poses_T_world_cam)
@@ -658,11 +669,11 @@ def test_the_pending_adjustment_is_applied_by_result(cylinder_sequence):
     odometry = Odometry(config, sequence.camera)
     for frame in sequence:
         odometry.step(frame)
-    assert odometry._adjustment is not None
+    assert odometry.adjuster.pending is not None
     keyframe = odometry.segments[-1].keyframes[-1]
     before = keyframe.T_seg_cam.copy()
     odometry.result()
-    assert odometry._adjustment is None
+    assert odometry.adjuster.pending is None
     assert not np.array_equal(before, keyframe.T_seg_cam)
 
 
@@ -672,19 +683,24 @@ def test_outliers_against_a_map_awaiting_its_adjustment_do_not_drop_landmarks(cy
     odometry = Odometry(config, sequence.camera)
     for frame in sequence:
         odometry.step(frame)
-        if odometry._adjustment is not None:
+        if odometry.adjuster.pending is not None:
             break
     segment = odometry.segments[-1]
     ids = np.array(sorted(segment.points_seg)[:10])
     all_outliers = np.zeros(len(ids), bool)
     limit = config.tracking.landmark_max_outlier_frames
-    assert odometry._adjustment is not None
+    assert odometry.adjuster.pending is not None
+
+    def judge():  # as tracking does: the map is refined unless an adjustment is pending
+        refined = odometry.adjuster.pending is None
+        odometry.pose_tracker.drop_outlier_landmarks(segment, ids, all_outliers, refined, odometry.probation)
+
     for _ in range(limit):
-        odometry._drop_outlier_landmarks(segment, ids, all_outliers)
+        judge()
     assert all(int(i) in segment.points_seg for i in ids)
     odometry.finish()
     for _ in range(limit):
-        odometry._drop_outlier_landmarks(segment, ids, all_outliers)
+        judge()
     assert not any(int(i) in segment.points_seg for i in ids)
 
 
