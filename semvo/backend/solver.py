@@ -75,9 +75,9 @@ def _pack_problem(problem: WindowProblem) -> dict:
     observations = problem.observations
     count = len(observations)
     return {
-        "poses_T_world_cam": problem.poses_T_world_cam,
-        "point_ids": np.fromiter(problem.points_world, np.int64, len(problem.points_world)),
-        "points": np.array(list(problem.points_world.values()), dtype=float).reshape(-1, 3),
+        "poses_T_seg_cam": problem.poses_T_seg_cam,
+        "point_ids": np.fromiter(problem.points_seg, np.int64, len(problem.points_seg)),
+        "points": np.array(list(problem.points_seg.values()), dtype=float).reshape(-1, 3),
         "observation_kf": np.fromiter((o[0] for o in observations), np.int64, count),
         "observation_lm": np.fromiter((o[1] for o in observations), np.int64, count),
         "bearings": np.array([o[2] for o in observations], dtype=float).reshape(count, 3),
@@ -90,9 +90,9 @@ def _pack_problem(problem: WindowProblem) -> dict:
 
 def _unpack_problem(packed: dict) -> WindowProblem:
     return WindowProblem(
-        poses_T_world_cam=packed["poses_T_world_cam"],
+        poses_T_seg_cam=packed["poses_T_seg_cam"],
         fixed_keyframes=packed["fixed_keyframes"],
-        points_world=dict(zip(packed["point_ids"].tolist(), packed["points"], strict=True)),
+        points_seg=dict(zip(packed["point_ids"].tolist(), packed["points"], strict=True)),
         observations=list(
             zip(
                 packed["observation_kf"].tolist(),
@@ -109,7 +109,7 @@ def _unpack_problem(packed: dict) -> WindowProblem:
 
 def _pack_result(result: WindowResult) -> dict:
     packed = {field.name: getattr(result, field.name) for field in fields(result)}
-    points = packed.pop("points_world")
+    points = packed.pop("points_seg")
     packed["point_ids"] = np.fromiter(points, np.int64, len(points))
     packed["points"] = np.array(list(points.values()), dtype=float).reshape(-1, 3)
     return packed
@@ -117,7 +117,7 @@ def _pack_result(result: WindowResult) -> dict:
 
 def _unpack_result(packed: dict) -> WindowResult:
     points = dict(zip(packed.pop("point_ids").tolist(), packed.pop("points"), strict=True))
-    return WindowResult(points_world=points, **packed)
+    return WindowResult(points_seg=points, **packed)
 
 
 def _pack_job(problem: Job):

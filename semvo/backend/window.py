@@ -2,8 +2,8 @@
 
 Each observation is a unit bearing in the camera frame (DESIGN.md: x columns, y rows, z the
 optical axis). It becomes a ``gtsam.BearingFactor3D(X(kf), L(lm), Unit3(bearing_cam))``, whose
-prediction is ``T_world_cam.bearing(point_world)``: the direction of the point in the camera
-frame when the pose variable is ``T_world_cam``. The residual is the 2-vector of Unit3 local
+prediction is ``T_seg_cam.bearing(point_seg)``: the direction of the point in the camera
+frame when the pose variable is ``T_seg_cam``. The residual is the 2-vector of Unit3 local
 coordinates, whose norm is the angle between measured and predicted rays, so one code path
 serves rays at any angle from the axis, including behind the image plane (PAL rays reach
 ~117 deg), and the robust threshold and sigma are plain angles in radians.
@@ -96,12 +96,13 @@ class WindowConfig:
 class WindowProblem:
     """A window of keyframes, landmarks and bearing observations, with initial guesses."""
 
-    poses_T_world_cam: dict[int, np.ndarray]
-    """Keyframe id -> 4x4 initial ``T_world_cam`` (maps camera coordinates to world)."""
+    poses_T_seg_cam: dict[int, np.ndarray]
+    """Keyframe id -> 4x4 initial ``T_seg_cam``: the pose in the frame the window is solved in
+    (the odometry's segment frame; maps camera coordinates to it)."""
     fixed_keyframes: set[int]
     """Keyframe ids held constant (gauge); see the module docstring for what holds the scale."""
-    points_world: dict[int, np.ndarray]
-    """Landmark id -> ``[3]`` initial position in the world frame."""
+    points_seg: dict[int, np.ndarray]
+    """Landmark id -> ``[3]`` initial position in the same frame."""
     observations: list[tuple[int, int, np.ndarray]]
     """``(keyframe id, landmark id, unit bearing_cam [3])`` per measurement."""
     fixed_landmarks: set[int] = field(default_factory=set)
@@ -121,10 +122,10 @@ class WindowProblem:
 class WindowResult:
     """Optimised window; the input's ids, in numpy."""
 
-    poses_T_world_cam: dict[int, np.ndarray]
-    """Keyframe id -> optimised 4x4 ``T_world_cam`` (fixed keyframes: the input, unchanged)."""
-    points_world: dict[int, np.ndarray]
-    """Landmark id -> optimised ``[3]`` world point (fixed or left-out landmarks unchanged)."""
+    poses_T_seg_cam: dict[int, np.ndarray]
+    """Keyframe id -> optimised 4x4 ``T_seg_cam`` (fixed keyframes: the input, unchanged)."""
+    points_seg: dict[int, np.ndarray]
+    """Landmark id -> optimised ``[3]`` point, segment frame (fixed or left-out landmarks unchanged)."""
     outlier_observations: np.ndarray
     """bool ``[len(observations)]``: angular error after optimisation > ``outlier_threshold_deg``
     (observations left out are measured against the returned, unchanged point)."""
@@ -156,10 +157,10 @@ def _observation_arrays(problem: WindowProblem) -> _Arrays:
     kf = np.fromiter((o[0] for o in problem.observations), dtype=np.int64, count=n)
     lm = np.fromiter((o[1] for o in problem.observations), dtype=np.int64, count=n)
     bearings = np.array([o[2] for o in problem.observations], dtype=float).reshape(n, 3)
-    missing_kf = set(kf.tolist()) - problem.poses_T_world_cam.keys()
+    missing_kf = set(kf.tolist()) - problem.poses_T_seg_cam.keys()
     if missing_kf:
         raise ValueError(f"observations name keyframes without a pose: {sorted(missing_kf)[:5]}")
-    missing_lm = set(lm.tolist()) - problem.points_world.keys()
+    missing_lm = set(lm.tolist()) - problem.points_seg.keys()
     if missing_lm:
         raise ValueError(f"observations name landmarks without a point: {sorted(missing_lm)[:5]}")
     norms = np.linalg.norm(bearings, axis=1)
@@ -184,8 +185,8 @@ def _in(ids: np.ndarray, id_set: set[int]) -> np.ndarray:
 
 def _check_gauge(problem: WindowProblem, obs: _Arrays, used: np.ndarray) -> None:
     """Raise ``ValueError`` unless rotation, translation and scale are all held (module docstring)."""
-    unknown = (problem.fixed_keyframes - problem.poses_T_world_cam.keys()) | (
-        problem.fixed_landmarks - problem.points_world.keys()
+    unknown = (problem.fixed_keyframes - problem.poses_T_seg_cam.keys()) | (
+        problem.fixed_landmarks - problem.points_seg.keys()
     )
     if unknown:
         raise ValueError(f"fixed ids without an initial value: {sorted(unknown)[:5]}")
@@ -195,7 +196,7 @@ def _check_gauge(problem: WindowProblem, obs: _Arrays, used: np.ndarray) -> None
             f"{sorted(problem.linearized_keyframes - problem.fixed_keyframes)[:5]}"
         )
     n_fixed_points = len(set(obs.lm[used].tolist()) & problem.fixed_landmarks)
-    if problem.scale_pair is not None and not set(problem.scale_pair) <= problem.poses_T_world_cam.keys():
+    if problem.scale_pair is not None and not set(problem.scale_pair) <= problem.poses_T_seg_cam.keys():
         raise ValueError(f"scale_pair {problem.scale_pair} names a keyframe without a pose")
     n_fixed_kf = len(problem.fixed_keyframes)
     if n_fixed_kf >= 2 or n_fixed_points >= 3:
@@ -240,8 +241,8 @@ def _linearized_priors(
     """
     if len(rows) == 0:
         return []
-    T = _gather(problem.poses_T_world_cam, obs.kf[rows])
-    points = _gather(problem.points_world, obs.lm[rows]).reshape(-1, 3)
+    T = _gather(problem.poses_T_seg_cam, obs.kf[rows])
+    points = _gather(problem.points_seg, obs.lm[rows]).reshape(-1, 3)
     q = np.einsum("nji,nj->ni", T[:, :3, :3], points - T[:, :3, 3])  # point in the camera frame
     distance = np.linalg.norm(q, axis=1)
     d = q / distance[:, None]
@@ -265,7 +266,7 @@ def _linearized_priors(
         b = -residual[group].reshape(-1)
         linear = gtsam.JacobianFactor(L(lm_id), A, b, gtsam.noiseModel.Unit.Create(len(b)))
         point = gtsam.Values()
-        point.insert(L(lm_id), np.asarray(problem.points_world[lm_id], dtype=float).reshape(3))
+        point.insert(L(lm_id), np.asarray(problem.points_seg[lm_id], dtype=float).reshape(3))
         factors.append(gtsam.LinearContainerFactor(linear, point))
     return factors
 
@@ -283,7 +284,7 @@ def _build_graph(
     fixed_point = gtsam.noiseModel.Isotropic.Sigma(3, _FIXED_SIGMA)
     values_kf = kf_used | (problem.fixed_keyframes - problem.linearized_keyframes)
     for kf_id in sorted(values_kf):
-        pose = to_pose3(problem.poses_T_world_cam[kf_id], f"keyframe {kf_id}")
+        pose = to_pose3(problem.poses_T_seg_cam[kf_id], f"keyframe {kf_id}")
         values.insert(X(kf_id), pose)
         if kf_id in problem.fixed_keyframes:
             graph.add(gtsam.PriorFactorPose3(X(kf_id), pose, fixed_pose))
@@ -292,7 +293,7 @@ def _build_graph(
         graph.add(factor)
     for lm_id in sorted(set(obs.lm[used | linearized].tolist())):
         ordering.push_back(L(lm_id))
-        point = np.asarray(problem.points_world[lm_id], dtype=float).reshape(3)
+        point = np.asarray(problem.points_seg[lm_id], dtype=float).reshape(3)
         values.insert(L(lm_id), point)
         if lm_id in problem.fixed_landmarks:
             graph.add(gtsam.PriorFactorPoint3(L(lm_id), point, fixed_point))
@@ -303,7 +304,7 @@ def _build_graph(
         add(factor(pose_key, point_key, unit(bearing), noise))
     pair = problem.scale_pair
     if pair is not None and not set(pair) <= problem.fixed_keyframes and set(pair) <= values_kf:
-        a, b = (to_pose3(problem.poses_T_world_cam[k]) for k in pair)
+        a, b = (to_pose3(problem.poses_T_seg_cam[k]) for k in pair)
         distance = float(np.linalg.norm(a.translation() - b.translation()))
         if distance <= 0.0:
             raise ValueError(f"scale_pair {pair}: the two keyframes coincide")
@@ -341,12 +342,12 @@ def _unchanged(
     problem: WindowProblem, obs: _Arrays, used: np.ndarray, config: WindowConfig, error: float, message: str
 ) -> WindowResult:
     """The input as a failed result (``ok=False``)."""
-    poses = {k: np.array(v, dtype=float) for k, v in problem.poses_T_world_cam.items()}
-    points = {k: np.array(v, dtype=float).reshape(3) for k, v in problem.points_world.items()}
+    poses = {k: np.array(v, dtype=float) for k, v in problem.poses_T_seg_cam.items()}
+    points = {k: np.array(v, dtype=float).reshape(3) for k, v in problem.points_seg.items()}
     errors = _angular_errors(obs, poses, points)
     return WindowResult(
-        poses_T_world_cam=poses,
-        points_world=points,
+        poses_T_seg_cam=poses,
+        points_seg=points,
         outlier_observations=errors > np.deg2rad(config.outlier_threshold_deg),
         angular_errors_rad=errors,
         used_observations=used,
@@ -385,8 +386,8 @@ def optimize_window(problem: WindowProblem, config: WindowConfig | None = None) 
             raise
         return _unchanged(problem, obs, used, config, initial_error, f"gtsam: {exc}")
     final_error = float(graph.error(estimate))
-    poses = {k: np.array(v, dtype=float) for k, v in problem.poses_T_world_cam.items()}
-    points = {k: np.array(v, dtype=float).reshape(3) for k, v in problem.points_world.items()}
+    poses = {k: np.array(v, dtype=float) for k, v in problem.poses_T_seg_cam.items()}
+    points = {k: np.array(v, dtype=float).reshape(3) for k, v in problem.points_seg.items()}
     for kf_id in set(obs.kf[used].tolist()) - problem.fixed_keyframes:
         poses[kf_id] = from_pose3(estimate.atPose3(X(kf_id)))
     for lm_id in set(obs.lm[used].tolist()) - problem.fixed_landmarks:
@@ -395,8 +396,8 @@ def optimize_window(problem: WindowProblem, config: WindowConfig | None = None) 
         return _unchanged(problem, obs, used, config, initial_error, "optimisation diverged (non-finite)")
     errors = _angular_errors(obs, poses, points)
     return WindowResult(
-        poses_T_world_cam=poses,
-        points_world=points,
+        poses_T_seg_cam=poses,
+        points_seg=points,
         outlier_observations=errors > np.deg2rad(config.outlier_threshold_deg),
         angular_errors_rad=errors,
         used_observations=used,

@@ -191,9 +191,9 @@ class Adjuster:
         segment, problem, window = adjustment.segment, adjustment.problem, adjustment.window
         if result.ok:
             for kf in window:
-                kf.T_seg_cam = result.poses_T_world_cam[kf.kf_id]
-            points_seg, submitted = segment.points_seg, problem.points_world
-            for track_id, point in result.points_world.items():
+                kf.T_seg_cam = result.poses_T_seg_cam[kf.kf_id]
+            points_seg, submitted = segment.points_seg, problem.points_seg
+            for track_id, point in result.points_seg.items():
                 if points_seg.get(track_id) is submitted[track_id]:
                     points_seg[track_id] = point
             by_id = {kf.kf_id: kf for kf in (*adjustment.anchors, *window)}
@@ -365,9 +365,9 @@ def window_problem(
     if config.refine_first_baseline and config.fixed_window_keyframes < 2 and start == 0 and len(window) >= 2:
         held_in_window, scale_pair = 1, (window[0].kf_id, window[1].kf_id)
     problem = WindowProblem(
-        poses_T_world_cam={kf.kf_id: kf.T_seg_cam for kf in (*anchors, *window)},
+        poses_T_seg_cam={kf.kf_id: kf.T_seg_cam for kf in (*anchors, *window)},
         fixed_keyframes={kf.kf_id for kf in (*anchors, *window[:held_in_window])},
-        points_world={i: segment.points_seg[i] for i in landmark_ids},
+        points_seg={i: segment.points_seg[i] for i in landmark_ids},
         observations=observations,
         scale_pair=scale_pair,
         linearized_keyframes={kf.kf_id for kf in anchors} if config.linearize_anchors else set(),

@@ -145,18 +145,18 @@ class Initializer:
         problem.scale_pair = (first.kf_id, second.kf_id)
         for item in resectioned:
             pose_id = INIT_FRAME_POSE_ID + item.frame_index
-            problem.poses_T_world_cam[pose_id] = first.T_seg_cam @ segment.frames[item.position].T_kf_cam
+            problem.poses_T_seg_cam[pose_id] = first.T_seg_cam @ segment.frames[item.position].T_kf_cam
             for track_id, bearing in zip(item.ids.tolist(), item.bearings, strict=True):
                 if track_id in segment.points_seg:
                     problem.observations.append((pose_id, track_id, bearing))
-                    problem.points_world.setdefault(track_id, segment.points_seg[track_id])
+                    problem.points_seg.setdefault(track_id, segment.points_seg[track_id])
         result = optimize_window(problem, self.config.window)
         if not result.ok:
             return
-        second.T_seg_cam = result.poses_T_world_cam[second.kf_id]
-        segment.points_seg.update(result.points_world)
+        second.T_seg_cam = result.poses_T_seg_cam[second.kf_id]
+        segment.points_seg.update(result.points_seg)
         for item in resectioned:
-            T_seg_cam = result.poses_T_world_cam[INIT_FRAME_POSE_ID + item.frame_index]
+            T_seg_cam = result.poses_T_seg_cam[INIT_FRAME_POSE_ID + item.frame_index]
             segment.frames[item.position] = AttachedFrame(
                 item.frame_index, item.t, first.kf_id, invert_transform(first.T_seg_cam) @ T_seg_cam
             )

@@ -24,12 +24,12 @@ def _problem(sim, rng) -> WindowProblem:
 
 
 def _assert_identical(first, second) -> None:
-    assert first.poses_T_world_cam.keys() == second.poses_T_world_cam.keys()
-    for kf_id, T in first.poses_T_world_cam.items():
-        assert np.array_equal(T, second.poses_T_world_cam[kf_id])
-    assert list(first.points_world) == list(second.points_world)
-    for lm_id, point in first.points_world.items():
-        assert np.array_equal(point, second.points_world[lm_id])
+    assert first.poses_T_seg_cam.keys() == second.poses_T_seg_cam.keys()
+    for kf_id, T in first.poses_T_seg_cam.items():
+        assert np.array_equal(T, second.poses_T_seg_cam[kf_id])
+    assert list(first.points_seg) == list(second.points_seg)
+    for lm_id, point in first.points_seg.items():
+        assert np.array_equal(point, second.points_seg[lm_id])
     for name in ("outlier_observations", "angular_errors_rad", "used_observations"):
         assert np.array_equal(getattr(first, name), getattr(second, name)), name
     assert (first.initial_error, first.final_error, first.iterations, first.ok) == (
@@ -41,8 +41,8 @@ def test_packing_a_problem_keeps_every_value_and_layout(sim, rng):
     problem = _problem(sim, rng)
     unpacked = _unpack_problem(_pack_problem(problem))
     _assert_identical(optimize_window(problem), optimize_window(unpacked))
-    for kf_id, T in problem.poses_T_world_cam.items():
-        assert unpacked.poses_T_world_cam[kf_id].flags.f_contiguous == T.flags.f_contiguous
+    for kf_id, T in problem.poses_T_seg_cam.items():
+        assert unpacked.poses_T_seg_cam[kf_id].flags.f_contiguous == T.flags.f_contiguous
 
 
 def test_the_worker_process_gives_bit_identical_results(sim, rng):

@@ -60,11 +60,11 @@ def test_window_recovers_poses_and_flags_outliers(sim, rng):
     assert result.ok and result.final_error < result.initial_error and 1 <= result.iterations <= 10
     free = sorted(set(initial) - fixed)
     rot0, trans0 = _max_errors(sim, initial, scene.poses_T_world_cam, free)
-    rot1, trans1 = _max_errors(sim, result.poses_T_world_cam, scene.poses_T_world_cam, free)
+    rot1, trans1 = _max_errors(sim, result.poses_T_seg_cam, scene.poses_T_world_cam, free)
     assert rot1 < rot0 / 5.0 and trans1 < trans0 / 5.0, (rot0, rot1, trans0, trans1)
     for k in fixed:
-        assert np.array_equal(result.poses_T_world_cam[k], initial[k])
-    point_errors = [np.linalg.norm(result.points_world[j] - p) for j, p in scene.points_world.items()]
+        assert np.array_equal(result.poses_T_seg_cam[k], initial[k])
+    point_errors = [np.linalg.norm(result.points_seg[j] - p) for j, p in scene.points_world.items()]
     assert np.median(point_errors) < 0.03  # 13-24 mm over seeds 0-9, points 2-8 m away
     flagged, truth = result.outlier_observations, scene.is_outlier
     assert flagged.shape == (len(scene.observations),)
@@ -83,7 +83,7 @@ def test_huber_and_plain_least_squares_on_clean_data(sim, rng):
             WindowProblem(initial, fixed, points, scene.observations), WindowConfig(robust_kernel=kernel)
         )
         rot0, trans0 = _max_errors(sim, initial, scene.poses_T_world_cam, [2, 3, 4])
-        rot1, trans1 = _max_errors(sim, result.poses_T_world_cam, scene.poses_T_world_cam, [2, 3, 4])
+        rot1, trans1 = _max_errors(sim, result.poses_T_seg_cam, scene.poses_T_world_cam, [2, 3, 4])
         assert result.ok and rot1 < rot0 / 5.0 and trans1 < trans0 / 5.0, (kernel, rot1, trans1)
         assert not result.outlier_observations.any()
 
@@ -96,14 +96,14 @@ def test_scale_pair_keeps_the_initial_pair_distance(sim, rng):
         initial, {0}, _perturbed_points(rng, scene.points_world, 0.05), scene.observations, scale_pair=(0, 1)
     )
     result = optimize_window(problem)
-    distance = np.linalg.norm(result.poses_T_world_cam[1][:3, 3] - result.poses_T_world_cam[0][:3, 3])
+    distance = np.linalg.norm(result.poses_T_seg_cam[1][:3, 3] - result.poses_T_seg_cam[0][:3, 3])
     assert distance == pytest.approx(np.linalg.norm(initial[1][:3, 3] - initial[0][:3, 3]), abs=1e-3)
-    assert np.array_equal(result.poses_T_world_cam[0], initial[0])
+    assert np.array_equal(result.poses_T_seg_cam[0], initial[0])
     rot0, _ = _max_errors(sim, initial, truth, [1])
-    rot1, _ = _max_errors(sim, result.poses_T_world_cam, truth, [1])
+    rot1, _ = _max_errors(sim, result.poses_T_seg_cam, truth, [1])
     assert rot1 < rot0 / 5.0
     baseline = truth[1][:3, 3] - truth[0][:3, 3]
-    direction = result.poses_T_world_cam[1][:3, 3] - result.poses_T_world_cam[0][:3, 3]
+    direction = result.poses_T_seg_cam[1][:3, 3] - result.poses_T_seg_cam[0][:3, 3]
     cos = direction @ baseline / (np.linalg.norm(direction) * np.linalg.norm(baseline))
     assert np.degrees(np.arccos(min(cos, 1.0))) < 1.0
 
@@ -120,12 +120,12 @@ def test_two_fixed_keyframes_hold_the_scale(sim, rng):
     points = {j: origin + 1.1 * (p - origin) for j, p in scene.points_world.items()}
     result = optimize_window(WindowProblem(initial, fixed, points, scene.observations))
     for k in set(truth) - fixed:
-        ratio = np.linalg.norm(result.poses_T_world_cam[k][:3, 3] - origin) / np.linalg.norm(
+        ratio = np.linalg.norm(result.poses_T_seg_cam[k][:3, 3] - origin) / np.linalg.norm(
             truth[k][:3, 3] - origin
         )
         assert ratio == pytest.approx(1.0, abs=0.015), (k, ratio)  # 0.1-0.9% off over seeds 0-9
     for k in fixed:
-        assert np.array_equal(result.poses_T_world_cam[k], truth[k])
+        assert np.array_equal(result.poses_T_seg_cam[k], truth[k])
 
 
 def test_fixed_landmarks_hold_the_scale_with_one_fixed_keyframe(sim, rng):
@@ -139,10 +139,10 @@ def test_fixed_landmarks_hold_the_scale_with_one_fixed_keyframe(sim, rng):
     }
     problem = WindowProblem(initial, {0}, points, scene.observations, fixed_landmarks=fixed_landmarks)
     result = optimize_window(problem)
-    _, trans1 = _max_errors(sim, result.poses_T_world_cam, truth, [1, 2, 3, 4])
+    _, trans1 = _max_errors(sim, result.poses_T_seg_cam, truth, [1, 2, 3, 4])
     assert trans1 < 0.005
     for j in fixed_landmarks:
-        assert np.array_equal(result.points_world[j], points[j])
+        assert np.array_equal(result.points_seg[j], points[j])
 
 
 def test_gauge_without_scale_is_refused(sim, rng):
@@ -161,7 +161,7 @@ def test_single_view_landmarks_are_left_out(sim, rng):
     observations = [*scene.observations, (3, 999, np.array([0.0, 0.0, -1.0]))]
     result = optimize_window(WindowProblem(scene.poses_T_world_cam, {0, 1}, points, observations))
     assert result.ok and not result.used_observations[-1] and result.used_observations[:-1].all()
-    assert np.array_equal(result.points_world[999], lonely)
+    assert np.array_equal(result.points_seg[999], lonely)
 
 
 def test_degenerate_inputs_are_reported_not_raised(sim, rng, monkeypatch):
@@ -176,12 +176,12 @@ def test_degenerate_inputs_are_reported_not_raised(sim, rng, monkeypatch):
     # zero baseline: depths are unobservable, LM damping keeps them, rotations are still recovered
     result = optimize_window(WindowProblem(initial, {0, 1}, points, observations))
     assert result.ok
-    assert _max_errors(sim, result.poses_T_world_cam, poses, [2, 3])[0] < 0.01
+    assert _max_errors(sim, result.poses_T_seg_cam, poses, [2, 3])[0] < 0.01
     # a landmark exactly at a camera centre has no bearing: ok=False, input returned unchanged
     bad = dict(points) | {0: poses[2][:3, 3].copy()}
     result = optimize_window(WindowProblem(initial, {0, 1}, bad, observations))
     assert not result.ok and "finite" in result.message
-    assert all(np.array_equal(result.poses_T_world_cam[k], initial[k]) for k in initial)
+    assert all(np.array_equal(result.poses_T_seg_cam[k], initial[k]) for k in initial)
     assert result.iterations == 0
 
     # gtsam's IndeterminantLinearSystemException surfaces in Python as RuntimeError
@@ -195,7 +195,7 @@ def test_degenerate_inputs_are_reported_not_raised(sim, rng, monkeypatch):
     monkeypatch.setattr(gtsam, "LevenbergMarquardtOptimizer", fail(message))
     result = optimize_window(WindowProblem(initial, {0, 1}, points, observations))
     assert not result.ok and "Indeterminate" in result.message
-    assert all(np.array_equal(result.points_world[j], points[j]) for j in points)
+    assert all(np.array_equal(result.points_seg[j], points[j]) for j in points)
     monkeypatch.setattr(gtsam, "LevenbergMarquardtOptimizer", fail("some other gtsam error"))
     with pytest.raises(RuntimeError, match="other"):  # not a degenerate system: a bug, left to surface
         optimize_window(WindowProblem(initial, {0, 1}, points, observations))
@@ -232,12 +232,12 @@ def test_linearized_keyframes_match_bearing_factors_near_the_solution(sim, rng):
     )
     assert full.ok and linear.ok
     for k in set(initial) - fixed:
-        rot, trans = sim.pose_errors(linear.poses_T_world_cam[k], full.poses_T_world_cam[k])
+        rot, trans = sim.pose_errors(linear.poses_T_seg_cam[k], full.poses_T_seg_cam[k])
         assert rot < 0.01 and trans < 1e-3, (k, rot, trans)
-        rot_true, trans_true = sim.pose_errors(linear.poses_T_world_cam[k], scene.poses_T_world_cam[k])
+        rot_true, trans_true = sim.pose_errors(linear.poses_T_seg_cam[k], scene.poses_T_world_cam[k])
         assert rot_true < 0.05 and trans_true < 5e-3, (k, rot_true, trans_true)
     for k in fixed:
-        assert np.array_equal(linear.poses_T_world_cam[k], initial[k])
+        assert np.array_equal(linear.poses_T_seg_cam[k], initial[k])
     # One observation: the container factor's error equals the bearing factor's at the point.
     kf, lm, bearing = next(o for o in scene.observations if o[0] == 0)
     single = WindowProblem(initial, {0, 1}, points, [(kf, lm, bearing), (1, lm, bearing)],

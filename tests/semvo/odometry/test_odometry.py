@@ -176,8 +176,8 @@ def test_first_windows_can_refine_the_second_keyframe_on_its_baseline_sphere(ref
     assert problem.scale_pair == ((0, 1) if refine else None)
     result = optimize_window(problem, WindowConfig(max_iterations=30, relative_error_tol=1e-8))
     assert result.ok
-    error = np.linalg.norm(result.poses_T_world_cam[1][:3, 3] - truth[:3, 3])
-    length = np.linalg.norm(result.poses_T_world_cam[1][:3, 3])
+    error = np.linalg.norm(result.poses_T_seg_cam[1][:3, 3] - truth[:3, 3])
+    length = np.linalg.norm(result.poses_T_seg_cam[1][:3, 3])
     if refine:
         assert error < 1e-3 and abs(length - 0.3) < 1e-3, (error, length)
     else:
@@ -216,7 +216,7 @@ def test_anchored_window_recovers_the_map_scale(anchor_keyframes, linearize, poi
     result = optimize_window(problem, WindowConfig(max_iterations=30, relative_error_tol=1e-8))
     assert result.ok
     errors = [
-        np.linalg.norm(result.poses_T_world_cam[kf.kf_id][:3, 3] - truth[kf.kf_id][:3, 3]) for kf in window
+        np.linalg.norm(result.poses_T_seg_cam[kf.kf_id][:3, 3] - truth[kf.kf_id][:3, 3]) for kf in window
     ]
     if anchor_keyframes:
         assert max(errors) < 1e-3, errors
