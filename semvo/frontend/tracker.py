@@ -323,20 +323,7 @@ class FeatureTracker:
             centre = np.array(self._rotation.centre)
             before, after = template_pixels - centre, predicted_pixels - centre
             turn = np.arctan2(after[:, 1], after[:, 0]) - np.arctan2(before[:, 1], before[:, 0])
-        # Tile pixel d from the tile centre shows the template at template_pixel + R(-turn) d
-        # (image coordinates, y down): the template turned about the point into the new view.
-        d = np.arange(side, dtype=np.float32) - half
-        c, s = np.cos(turn).astype(np.float32)[:, None, None], np.sin(turn).astype(np.float32)[:, None, None]
-        pixels32 = template_pixels.astype(np.float32)
-        map_x = pixels32[:, 0, None, None] + c * d[None, None, :] + s * d[None, :, None]
-        map_y = pixels32[:, 1, None, None] - s * d[None, None, :] + c * d[None, :, None]
-        tiles = np.empty((n, side, side), np.uint8)
-        for index, template in enumerate(templates):
-            mine = np.flatnonzero(template_of == index)
-            if len(mine):
-                turned = cv2.remap(template, map_x[mine].reshape(-1, side), map_y[mine].reshape(-1, side),
-                                   cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-                tiles[mine] = turned.reshape(-1, side, side)
+        tiles = _turned_tiles(templates, template_of, template_pixels, turn, side)
         template_mosaic = _mosaic(tiles, rows, columns, 0)
         grey = self._grey
         cut = np.floor(predicted_pixels).astype(np.intp) - half  # top-left corner of the cut
@@ -535,6 +522,28 @@ def pyramid_levels_for(config: TrackerConfig, width: int, height: int) -> int:
         return config.pyramid_levels
     change = int(np.round(np.log2(np.hypot(width, height) / REFERENCE_DIAGONAL_PX)))
     return max(0, config.pyramid_levels + change)
+
+
+def _turned_tiles(templates: list[np.ndarray], template_of: np.ndarray, template_pixels: np.ndarray,
+                  turn: np.ndarray, side: int) -> np.ndarray:
+    """uint8 [N, side, side] tiles centred on the `template_pixels` [N, 2] of their templates
+    (`templates[template_of[i]]`), each turned by `turn` [N] (rad) about its point."""
+    half = side // 2
+    # Tile pixel d from the tile centre shows the template at template_pixel + R(-turn) d
+    # (image coordinates, y down): the template turned about the point into the new view.
+    d = np.arange(side, dtype=np.float32) - half
+    c, s = np.cos(turn).astype(np.float32)[:, None, None], np.sin(turn).astype(np.float32)[:, None, None]
+    pixels32 = template_pixels.astype(np.float32)
+    map_x = pixels32[:, 0, None, None] + c * d[None, None, :] + s * d[None, :, None]
+    map_y = pixels32[:, 1, None, None] - s * d[None, None, :] + c * d[None, :, None]
+    tiles = np.empty((len(template_pixels), side, side), np.uint8)
+    for index, template in enumerate(templates):
+        mine = np.flatnonzero(template_of == index)
+        if len(mine):
+            turned = cv2.remap(template, map_x[mine].reshape(-1, side), map_y[mine].reshape(-1, side),
+                               cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            tiles[mine] = turned.reshape(-1, side, side)
+    return tiles
 
 
 def _mosaic(tiles: np.ndarray, rows: int, columns: int, fill) -> np.ndarray:
