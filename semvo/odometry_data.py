@@ -12,8 +12,8 @@ from enum import IntEnum
 import numpy as np
 
 from semvo.backend import PoseGraph
-from semvo.geometry import invert_transform
-from semvo.pose_math import Sim3, blend_poses
+from semvo.geometry import Sim3, invert_transform
+from semvo.pose_math import blend_poses
 
 
 @dataclass

@@ -40,6 +40,8 @@ from semvo.config_io import ConfigError
 from semvo.frontend import DetectorConfig, FeatureTracker, GateResult, PreparedImage, SemanticGate
 from semvo.geometry import (
     RansacOptions,
+    Sim3,
+    angle_between_deg,
     estimate_absolute_pose,
     estimate_essential,
     invert_transform,
@@ -59,7 +61,7 @@ from semvo.odometry_data import (
     frame_poses,
     keyframe_poses,
 )
-from semvo.pose_math import Sim3, angle_between_deg, extrapolate_pose, pixel_angle_deg, predict_speed
+from semvo.pose_math import extrapolate_pose, predict_speed
 
 # The newest frames whose poses the constant-velocity prediction reads (`extrapolate_pose`).
 _PRIOR_FRAMES = 2
@@ -171,7 +173,7 @@ class Odometry:
         self.camera = camera
         self.tracker = FeatureTracker(camera, scaled_detector(config, camera), config.tracker)
         self.gate = SemanticGate(config.semantics.gate, classes or ClassTable.load())
-        threshold_deg = config.tracking.ransac_threshold_px * pixel_angle_deg(camera)
+        threshold_deg = config.tracking.ransac_threshold_px * camera.pixel_angle_deg()
         if not threshold_deg < 90.0:
             raise ConfigError(f"tracking.ransac_threshold_px: {config.tracking.ransac_threshold_px} px is "
                               f"{threshold_deg:.0f} deg on this camera; it must stay below 90 deg")
@@ -778,7 +780,7 @@ class Odometry:
         )
         bearings = self.camera.unproject(pixels.astype(np.float64))
         found &= np.all(np.isfinite(bearings), axis=1)
-        max_error_deg = self.config.tracking.refind_max_error_px * pixel_angle_deg(self.camera)
+        max_error_deg = self.config.tracking.refind_max_error_px * self.camera.pixel_angle_deg()
         found[found] &= angle_between_deg(bearings[found], predicted_bearings[found]) < max_error_deg
         # Most landmarks looked for are not visible (gone behind static structure, or changed too
         # much): look again after 1, 2, 4, then every `_REFIND_MAX_WAIT` frames.

@@ -1,43 +1,10 @@
-"""Small pose helpers of the odometry: similarity transforms, motion prediction, pixel angles."""
+"""The odometry's motion prior: constant-velocity pose prediction, speed prediction, pose blending."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from semvo.camera import Camera
 from semvo.geometry import invert_transform, so3_exp, so3_log
-
-
-@dataclass(frozen=True)
-class Sim3:
-    """x_a = scale * R @ x_b + t: maps frame b to frame a (e.g. world <- segment)."""
-
-    scale: float
-    R: np.ndarray
-    t: np.ndarray
-
-    @classmethod
-    def identity(cls) -> Sim3:
-        return cls(1.0, np.eye(3), np.zeros(3))
-
-    def apply_pose(self, T_b_cam: np.ndarray) -> np.ndarray:
-        """T_a_cam [4, 4] of a camera whose pose in frame b is T_b_cam (rotation kept orthonormal)."""
-        T_a_cam = np.eye(4)
-        T_a_cam[:3, :3] = self.R @ T_b_cam[:3, :3]
-        T_a_cam[:3, 3] = self.scale * self.R @ T_b_cam[:3, 3] + self.t
-        return T_a_cam
-
-    def inverse(self) -> Sim3:
-        R_inv = self.R.T
-        return Sim3(1.0 / self.scale, R_inv, -(R_inv @ self.t) / self.scale)
-
-
-def angle_between_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """[N] angles between rows of [N, 3] vectors, degrees (robust near 0 and 180)."""
-    cross = np.linalg.norm(np.cross(a, b), axis=1)
-    return np.degrees(np.arctan2(cross, np.sum(a * b, axis=1)))
 
 
 def extrapolate_pose(history: list[tuple[float, np.ndarray]], t: float) -> np.ndarray:
@@ -89,16 +56,3 @@ def blend_poses(T_a: np.ndarray, T_b: np.ndarray, weight: float) -> np.ndarray:
     blended[:3, :3] = T_a[:3, :3] @ so3_exp(weight * so3_log(T_a[:3, :3].T @ T_b[:3, :3]))
     blended[:3, 3] = (1.0 - weight) * T_a[:3, 3] + weight * T_b[:3, 3]
     return blended
-
-
-def pixel_angle_deg(camera: Camera) -> float:
-    """Median angle (deg) between the bearings of horizontally adjacent valid pixels."""
-    if "pixel_angle_deg" not in camera._cache:
-        mask = camera.valid_mask()
-        rows, cols = np.nonzero(mask[:, :-1] & mask[:, 1:])
-        step = max(1, len(rows) // 20000)
-        rows, cols = rows[::step], cols[::step]
-        left = camera.unproject(np.stack([cols, rows], axis=1).astype(np.float64))
-        right = camera.unproject(np.stack([cols + 1, rows], axis=1).astype(np.float64))
-        camera._cache["pixel_angle_deg"] = float(np.median(angle_between_deg(left, right)))
-    return camera._cache["pixel_angle_deg"]

@@ -1,9 +1,9 @@
 """Pose graph over all keyframes (gtsam ISAM2), and poses of the frames between keyframes.
 
 Vertices are keyframe poses ``T_world_cam`` (4x4, camera to world). Edges are relative poses
-``T_a_b = inv(T_world_a) @ T_world_b`` (frame ``b`` in frame ``a``), typically read off the
-sliding window's estimates, as ``BetweenFactorPose3`` with diagonal sigmas. The first keyframe
-added gets a tight prior, which fixes the gauge (6-DoF: edges are SE(3), monocular scale is
+``T_a_b = inv(T_world_a) @ T_world_b`` (frame ``b`` in frame ``a``, ``semvo.geometry.relative_transform``),
+typically read off the sliding window's estimates, as ``BetweenFactorPose3`` with diagonal sigmas.
+The first keyframe added gets a tight prior, which fixes the gauge (6-DoF: edges are SE(3), monocular scale is
 whatever the edges carry). ISAM2 keeps the factorisation between calls, so each
 :meth:`PoseGraph.optimize` after a few new keyframes and edges costs little, loop closures
 included (they trigger relinearisation of the affected part only).
@@ -18,15 +18,7 @@ import numpy as np
 from gtsam.symbol_shorthand import X
 
 from semvo.backend._pose import from_pose3, to_pose3
-
-
-def relative_pose(T_world_a: np.ndarray, T_world_b: np.ndarray) -> np.ndarray:
-    """``T_a_b = inv(T_world_a) @ T_world_b``: 4x4, maps frame ``b`` coordinates into frame ``a``."""
-    T_world_a = np.asarray(T_world_a, dtype=float)
-    T_a_world = np.eye(4)
-    T_a_world[:3, :3] = T_world_a[:3, :3].T
-    T_a_world[:3, 3] = -T_world_a[:3, :3].T @ T_world_a[:3, 3]
-    return T_a_world @ np.asarray(T_world_b, dtype=float)
+from semvo.geometry import compose
 
 
 @dataclass(frozen=True)
@@ -155,5 +147,5 @@ def attach_frames(
     for frame, (kf_id, T_kf_frame) in frame_to_keyframe.items():
         if kf_id not in keyframe_poses:
             raise ValueError(f"frame {frame} is attached to keyframe {kf_id}, which has no pose")
-        out[frame] = np.asarray(keyframe_poses[kf_id], dtype=float) @ np.asarray(T_kf_frame, dtype=float)
+        out[frame] = compose(keyframe_poses[kf_id], T_kf_frame)
     return out

@@ -10,9 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from semvo.geometry import invert_transform, refine_absolute_pose, transform_points
+from semvo.geometry import angle_between_deg, invert_transform, refine_absolute_pose, transform_points
 from semvo.geometry.robust import huber_knee_deg
-from semvo.pose_math import angle_between_deg
 
 REPOSE_GATE = 5.0
 """Re-posing starts from the landmarks within this many RANSAC thresholds of the old pose (the

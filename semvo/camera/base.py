@@ -8,9 +8,13 @@ integer coordinates (OpenCV's convention).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from enum import StrEnum
+from typing import Any
 
 import numpy as np
+
+from semvo.geometry import angle_between_deg
 
 
 class Mount(StrEnum):
@@ -83,7 +87,7 @@ class Camera(ABC):
             raise ValueError(f"static mask is {mask.shape[1]}x{mask.shape[0]}, "
                              f"camera is {self.width}x{self.height}")
         self.static_mask = mask.reshape(self.height, self.width) > 0
-        self._cache.clear()
+        self.forget_derived()
 
     def valid_mask(self) -> np.ndarray:
         """bool [H, W]: pixels that carry a usable image (model area and static mask)."""
@@ -130,6 +134,30 @@ class Camera(ABC):
                 angles = np.degrees(np.arccos(np.clip(bearings[:, 2], -1.0, 1.0)))
                 self._cache["fov"] = (float(angles.min()), float(angles.max()))
         return self._cache["fov"]
+
+    def pixel_angle_deg(self) -> float:
+        """Median angle (deg) between the bearings of horizontally adjacent valid pixels, cached."""
+        if "pixel_angle_deg" not in self._cache:
+            mask = self.valid_mask()
+            rows, cols = np.nonzero(mask[:, :-1] & mask[:, 1:])
+            step = max(1, len(rows) // 20000)
+            rows, cols = rows[::step], cols[::step]
+            left = self.unproject(np.stack([cols, rows], axis=1).astype(np.float64))
+            right = self.unproject(np.stack([cols + 1, rows], axis=1).astype(np.float64))
+            self._cache["pixel_angle_deg"] = float(np.median(angle_between_deg(left, right)))
+        return self._cache["pixel_angle_deg"]
+
+    # --- derived tables ---------------------------------------------------------------------
+    def cached(self, key: Any, build: Callable[[], Any]) -> Any:
+        """The table stored under the hashable `key`, built by `build()` on first use; kept until
+        the calibration changes (`forget_derived`), so other units can share per-camera tables."""
+        if key not in self._cache:
+            self._cache[key] = build()
+        return self._cache[key]
+
+    def forget_derived(self) -> None:
+        """Drop every cached table (masks, bearings, panoramas): call after changing the calibration."""
+        self._cache.clear()
 
 
 def angle_from_axis_deg(bearings: np.ndarray) -> np.ndarray:

@@ -191,6 +191,12 @@ class OCamCamera(Camera):
             rho = rho - residual / np.where(np.abs(slope) > 1e-12, slope, 1e-12)
         return rho
 
+    def set_annulus(self, annulus: tuple[float, float], center: tuple[float, float]) -> None:
+        """Use only the ring of radii `annulus` (r_min, r_max), pixels around `center` (x, y)."""
+        self.annulus = (float(annulus[0]), float(annulus[1]))
+        self.annulus_center = (float(center[0]), float(center[1]))
+        self.forget_derived()
+
     def _model_mask(self) -> np.ndarray:
         pixels = self.pixel_grid()
         xp, yp = self._ideal_from_pixels(pixels)

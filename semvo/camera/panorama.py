@@ -50,9 +50,7 @@ class Panorama:
                    band_deg: tuple[float, float] | None = None) -> Panorama:
         """The cached Panorama of `camera` for these settings (built on first use)."""
         key = ("panorama", width, height, None if band_deg is None else tuple(band_deg))
-        if key not in camera._cache:
-            camera._cache[key] = cls(camera, width, height, band_deg)
-        return camera._cache[key]
+        return camera.cached(key, lambda: cls(camera, width, height, band_deg))
 
     # --- geometry ---------------------------------------------------------------------------
     @property

@@ -1,4 +1,5 @@
-"""Multi-view geometry on bearings: SE(3) helpers, two-view relative pose, triangulation, absolute pose.
+"""Multi-view geometry on bearings: SE(3) / Sim(3) and angle helpers, two-view relative pose,
+triangulation, absolute pose.
 
 Conventions (DESIGN.md): ``T_a_b`` maps frame-``b`` coordinates to frame ``a``; bearings are unit
 3-vectors in the camera frame and may point anywhere on the sphere (rays beyond 90 deg from the
@@ -26,13 +27,15 @@ from semvo.geometry.se3 import (
     kabsch_rotation,
     make_transform,
     nearest_rotation,
+    relative_transform,
     rotation_angle_deg,
     skew,
     so3_exp,
     so3_log,
     transform_points,
 )
-from semvo.geometry.sphere import angle_between_rad, normalize, tangent_basis
+from semvo.geometry.sim3 import Sim3
+from semvo.geometry.sphere import angle_between_deg, angle_between_rad, normalize, tangent_basis
 from semvo.geometry.triangulation import Triangulation, reprojection_error_rad, triangulate
 
 __all__ = [
@@ -41,7 +44,9 @@ __all__ = [
     "EssentialResult",
     "RansacOptions",
     "RotationResult",
+    "Sim3",
     "Triangulation",
+    "angle_between_deg",
     "angle_between_rad",
     "compose",
     "decompose_essential",
@@ -60,6 +65,7 @@ __all__ = [
     "pose_from_essential",
     "refine_absolute_pose",
     "refine_relative_pose",
+    "relative_transform",
     "reprojection_error_rad",
     "required_iterations",
     "rotation_angle_deg",

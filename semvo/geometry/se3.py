@@ -121,6 +121,12 @@ def compose(T_a_b: np.ndarray, T_b_c: np.ndarray) -> np.ndarray:
     return np.asarray(T_a_b, dtype=float) @ np.asarray(T_b_c, dtype=float)
 
 
+def relative_transform(T_a_b: np.ndarray, T_a_c: np.ndarray) -> np.ndarray:
+    """``T_b_c = inv(T_a_b) @ T_a_c`` for ``[..., 4, 4]`` transforms: frame ``c`` seen from frame ``b``,
+    e.g. a pose-graph edge ``T_kf_frame`` from two ``T_world_cam``."""
+    return compose(invert_transform(T_a_b), T_a_c)
+
+
 def transform_points(T_a_b: np.ndarray, points_b: np.ndarray) -> np.ndarray:
     """Points in frame ``a`` from points in frame ``b``: ``T_a_b [..., 4, 4]``, ``points_b [..., N, 3]``."""
     T_a_b = np.asarray(T_a_b, dtype=float)

@@ -25,6 +25,11 @@ def angle_between_rad(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.arctan2(np.linalg.norm(cross(a, b), axis=-1), np.sum(a * b, axis=-1))
 
 
+def angle_between_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`angle_between_rad` in degrees, in [0, 180]: ``[..., 3]`` vectors -> ``[...]``."""
+    return np.degrees(angle_between_rad(a, b))
+
+
 def tangent_basis(unit: np.ndarray) -> np.ndarray:
     """Two orthonormal vectors spanning the plane perpendicular to ``unit [..., 3]``: ``[..., 2, 3]``.
 

@@ -218,9 +218,7 @@ class Sequence:
         starts, ends = runs[0::2], runs[1::2]
         longest = int(np.argmax(ends - starts))
         r_min, r_max = float(starts[longest]), float(ends[longest] - 1)
-        self.camera.annulus = (r_min, r_max)
-        self.camera.annulus_center = (float(cx), float(cy))
-        self.camera._cache.clear()
+        self.camera.set_annulus((r_min, r_max), (float(cx), float(cy)))
         note = (f"no annulus in the calibration: estimated r = {r_min:g}..{r_max:g} px from the "
                 f"dark pixels of the first {count} frames")
         self.notes.append(note)

@@ -14,13 +14,13 @@ from semvo.classes import ClassTable
 from semvo.config import KeyframeConfig, make_config, with_semantics
 from semvo.config_io import ConfigError
 from semvo.frontend import PreparedImage
-from semvo.geometry import so3_exp, so3_log
+from semvo.geometry import Sim3, so3_exp, so3_log
 from semvo.io import Frame, Sequence
 from semvo.io.images import read_image
 from semvo.io.prefetch import prefetch_frames
 from semvo.odometry_data import Keyframe, Segment, TrackState, frame_poses
 from semvo.pipeline import Odometry, _Reposing, _seen_twice, _Tracked, window_problem
-from semvo.pose_math import Sim3, blend_poses, predict_speed
+from semvo.pose_math import blend_poses, predict_speed
 from semvo.sim.cylinder import CylinderWorld, smooth_path_T_world_cam, write_cylinder_sequence
 
 REPO_ROOT = Path(__file__).resolve().parents[2]

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from semvo.backend import PoseGraph, attach_frames, relative_pose
+from semvo.backend import PoseGraph, attach_frames
+from semvo.geometry import relative_transform
 
 SIGMA_ROT, SIGMA_TRANS = 0.003, 0.01  # rad, m: noise injected on every odometry edge
 
@@ -26,19 +27,13 @@ def _noisy_chain(sim, rng, truth):
     edges, initial = {}, {0: truth[0].copy()}
     for k in range(1, len(truth)):
         noise = sim.transform(rng.normal(size=3) * SIGMA_ROT, rng.normal(size=3) * SIGMA_TRANS)
-        edges[k] = relative_pose(truth[k - 1], truth[k]) @ noise
+        edges[k] = relative_transform(truth[k - 1], truth[k]) @ noise
         initial[k] = initial[k - 1] @ edges[k]
     return edges, initial
 
 
 def _position_errors(poses, truth):
     return np.array([np.linalg.norm(poses[k][:3, 3] - truth[k][:3, 3]) for k in truth])
-
-
-def test_relative_pose_is_inv_a_times_b(sim):
-    T_a = sim.transform(np.array([0.1, 0.2, -0.3]), np.array([1.0, -2.0, 0.5]))
-    T_b = sim.transform(np.array([-0.4, 0.0, 0.9]), np.array([0.0, 3.0, 1.0]))
-    np.testing.assert_allclose(relative_pose(T_a, T_b), np.linalg.inv(T_a) @ T_b, atol=1e-12)
 
 
 def test_loop_closure_reduces_drift(sim, rng):
@@ -55,7 +50,7 @@ def test_loop_closure_reduces_drift(sim, rng):
     for k in truth:  # without a loop the optimum is the dead-reckoned chain
         np.testing.assert_allclose(odometry[k], initial[k], atol=1e-6)
 
-    graph.add_relative(59, 0, relative_pose(truth[59], truth[0]), SIGMA_ROT, SIGMA_TRANS)
+    graph.add_relative(59, 0, relative_transform(truth[59], truth[0]), SIGMA_ROT, SIGMA_TRANS)
     closed = graph.optimize()
     loop_errors = _position_errors(closed, truth)
     assert chain_errors[-1] > 0.05  # drift the loop has to remove
@@ -64,7 +59,7 @@ def test_loop_closure_reduces_drift(sim, rng):
     assert loop_errors[-1] < chain_errors[-1] / 4.0
     # consecutive relative poses still agree with the edges to within a few sigma
     for k in range(1, 60):
-        residual = np.linalg.inv(edges[k]) @ relative_pose(closed[k - 1], closed[k])
+        residual = np.linalg.inv(edges[k]) @ relative_transform(closed[k - 1], closed[k])
         assert np.linalg.norm(residual[:3, 3]) < 5.0 * SIGMA_TRANS * np.sqrt(3.0)
 
 
@@ -93,7 +88,7 @@ def test_incremental_optimize_stays_correct_over_many_keyframes(sim, rng):
     T = truth[0]
     graph.add_keyframe(0, T)
     for k in range(1, 500):
-        rel = relative_pose(truth[(k - 1) % 50], truth[k % 50])
+        rel = relative_transform(truth[(k - 1) % 50], truth[k % 50])
         T = T @ rel
         graph.add_keyframe(k, T)
         graph.add_relative(k - 1, k, rel, SIGMA_ROT, SIGMA_TRANS)

@@ -153,6 +153,21 @@ def test_polynomial_without_a_valid_ray_is_rejected(poly, message):
         OCamCamera(320, 240, poly=poly, center=(160, 120))
 
 
+def test_pixel_angle_is_the_angle_between_neighbouring_bearings():
+    camera = toy_pal()
+    left, right = camera.unproject(np.array([[250.0, 119.0], [251.0, 119.0]]))
+    neighbour_deg = np.degrees(np.arccos(np.clip(left @ right, -1.0, 1.0)))
+    assert camera.pixel_angle_deg() == pytest.approx(neighbour_deg, rel=0.3)
+
+
+def test_set_annulus_rebuilds_the_valid_mask():
+    camera = toy_pal()
+    assert camera.valid_mask()[119, 159 + 60]
+    camera.set_annulus((80.0, 118.0), (159.5, 119.5))
+    assert not camera.valid_mask()[119, 159 + 60]
+    assert camera.valid_mask()[119, 159 + 100]
+
+
 def test_pinhole_round_trip_with_distortion():
     camera = PinholeCamera(640, 480, 400.0, 410.0, 321.0, 238.0, distortion=[-0.28, 0.07, 1e-3, -5e-4, 0.0])
     pixels = valid_pixels(camera, step=4)

@@ -9,6 +9,7 @@ from semvo.geometry import (
     kabsch_rotation,
     make_transform,
     nearest_rotation,
+    relative_transform,
     rotation_angle_deg,
     skew,
     so3_exp,
@@ -90,3 +91,12 @@ def test_nearest_rotation_repairs_a_drifted_rotation_and_keeps_a_proper_one():
     reflected = R @ np.diag([1.0, 1.0, -1.0])
     both = nearest_rotation(np.stack([drifted, reflected]))
     assert both.shape == (2, 3, 3) and np.all(np.linalg.det(both) > 0.0)
+
+
+def test_relative_transform_is_inv_a_times_b():
+    T_world_a = make_transform(so3_exp(np.array([0.1, 0.2, -0.3])), np.array([1.0, -2.0, 0.5]))
+    T_world_b = make_transform(so3_exp(np.array([-0.4, 0.0, 0.9])), np.array([0.0, 3.0, 1.0]))
+    expected = np.linalg.inv(T_world_a) @ T_world_b
+    np.testing.assert_allclose(relative_transform(T_world_a, T_world_b), expected, atol=1e-12)
+    T_a_b = relative_transform(T_world_a, T_world_b)
+    np.testing.assert_allclose(compose(T_world_a, T_a_b), T_world_b, atol=1e-12)
