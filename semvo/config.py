@@ -75,20 +75,14 @@ class InitConfig:
     """Reference frames tried per frame, longest baseline first: the oldest waiting frame that
     shares `min_tracks` tracks, then ones halfway and three quarters of the way to the newest.
     A long baseline is the most accurate, but its tracks have drifted the longest, and in a
-    turn among moving agents it may never gather `min_inliers`: on simulated campus-dynamic
-    seed 85 (turning 4 deg a frame, 5% of the image moving) the oldest reference failed for 38
-    frames and 9 frames were lost; with 3 tries it initialised 33 frames earlier and lost 2.
-    Runs whose oldest reference succeeds are unchanged (33 of 36 runs of 18 seeds, and every
-    `semvo bench` figure); 1 disables it."""
+    turn among moving agents it may never gather `min_inliers`. 1 tries the oldest only
+    (eval/STUDIES.md, section `init.max_references`)."""
 
     adjust_with_waiting_frames: bool = True
     """Bundle-adjust the new map together with the frames seen while initialising (posed
     from it), the first keyframe fixed and the first baseline's length held, instead of
     leaving the two-view map (both keyframes fixed) and those frames' first poses as they
-    are. On 18 simulated campus-dynamic seeds (71-88, RANSAC seeds 0 and 1 averaged), on
-    against off: velocity error std -6% [-14%, +3%] with the whole gate (a run whose
-    initialisation waited 7 frames: 0.034 -> 0.011 m/s), -1% [-6%, +4%] with it off; ATE
-    -3% / +4%, within the run-to-run spread."""
+    are (eval/STUDIES.md, section `init.adjust_with_waiting_frames`)."""
 
     def __post_init__(self):
         _at_least(self, 5, "min_tracks", "min_inliers", why=" (the essential matrix's minimal sample)")
@@ -118,23 +112,14 @@ class TrackingConfig:
     """Look again for the landmarks of the newest keyframe whose tracks were lost since (e.g.
     behind a passing person): KLT from that keyframe's image, started where the frame's pose
     projects the landmark; those found are tracked again under their old ids. A landmark not
-    found is looked for again after 1, 2, 4, then every 8 frames. On 18 simulated
-    campus-dynamic seeds (71-88, 500 frames at 1280x960, RANSAC seeds 0 and 1 averaged), on
-    against off, 90% paired bootstrap intervals: ATE -27% [-40%, -10%] with the gate off and
-    -28% [-44%, -10%] with the whole gate; velocity error std -10% [-15%, -4%] and -15% [-23%,
-    -7%]. The whole gate against the gate off, both with it: ATE +15% [-4%, +36%], velocity
-    error -1% [-11%, +9%] (within chance)."""
+    found is looked for again after 1, 2, 4, then every 8 frames (eval/STUDIES.md, section
+    `tracking.refind_lost_landmarks`)."""
     refind_every_frames: int = 2
-    """Look at every keyframe and every this many frames between (1: every frame; with three
-    template keyframes, 1 against 2 changed ATE by +31% and velocity error by +2%, within
-    chance, and cost 0.4 ms a frame more at 640x480)."""
+    """Look at every keyframe and every this many frames between (1: every frame)."""
     refind_template_keyframes: int = 1
     """How many of the newest keyframes serve as templates (a frame that just became a
     keyframe uses the ones before it); each landmark is looked for from the newest that
-    observed it. 3 against 1, same runs: ATE about -21% (gate off) and -24% (whole gate), velocity
-    error +3% and +1%; but on the simulated street-vehicle run of `semvo bench` (faster,
-    larger changes of view) the velocity error std rose from 0.026 to 0.033 m/s with 3, and
-    stayed at 0.026 with 1."""
+    observed it."""
     refind_max_error_px: float = 3.0
     """A landmark found again must lie within this many pixels (as an angle, like
     `ransac_threshold_px`) of its projection."""
@@ -184,13 +169,8 @@ class KeyframeConfig:
     """After each new keyframe's bundle adjustment, pose the frames tracked in this many of the
     newest keyframe intervals again (a robust refinement from their poses, no sampling) against
     the optimised landmarks that at least two window keyframes see, so that they agree with the
-    keyframes on both sides of them. 0: frames keep the poses they were tracked with. On 18
-    simulated campus-dynamic seeds (71-88, RANSAC seeds 0 and 1 averaged), 1 against 0:
-    velocity error std -35% [-39%, -30%] with the gate off, -33% with the whole gate, ATE
-    unchanged (keyframes do not move); about 1.4 ms a frame. Using every mapped landmark
-    instead gave -23% there and raised the real KITTI excerpt's velocity error from 0.054 to
-    0.067 m/s (landmarks one keyframe sees have a depth the adjustment cannot fix). 2 against
-    1: +2% [-3%, +8%] (RANSAC seed 0, in a version that re-posed by RANSAC on every landmark)."""
+    keyframes on both sides of them. 0: frames keep the poses they were tracked with
+    (eval/STUDIES.md, section `keyframes.repose_intervals`)."""
 
     refine_first_baseline: bool = True
     """While a segment's first keyframe is in the window (its first `window_size` keyframes),
@@ -198,10 +178,8 @@ class KeyframeConfig:
     so that the second keyframe's pose, which the two-view geometry gave, is refined with the
     later keyframes' views instead of holding the gauge as it is; the frames seen while
     initialising are blended between the two (`frame_poses`), so its moves are no step into
-    it. A first baseline taken in a turn among moving agents (simulated campus-dynamic seed
-    206: 4 deg a frame, 4-8% of the image moving) came out 15% short against the map after it,
-    and with the gate on its frames were posed unevenly: velocity error std 0.042 m/s with
-    `--semantics gt`, now 0.024 (eval/STUDIES.md). No effect with `fixed_window_keyframes` >= 2."""
+    it. No effect with `fixed_window_keyframes` >= 2 (eval/STUDIES.md, section
+    `keyframes.refine_first_baseline`)."""
 
     adjust_delay_frames: int = 6
     """Frames tracked after a new keyframe before its window bundle adjustment takes effect. 0:
@@ -212,11 +190,8 @@ class KeyframeConfig:
     prediction reads, in the worker), and their RANSAC outliers do not count against the
     landmarks. The re-posing of the interval before the keyframe (`repose_intervals`) runs in
     the worker as well; its poses are taken at the next adjustment. The trajectory depends on
-    this number, never on the worker's timing. On the 8 `semvo bench` sequences (14 sequence and
-    gate pairs, RANSAC seeds 0 and 1), 6 against 0: ATE -5%, velocity error std -4% (geometric
-    means; within chance). End-to-end speed on the 2-core CI machine, paired runs: +8% at
-    640x480 and +3% at 1280x960 (medians of 10) on a day it ran slow; +33% to +56% at 640x480 in
-    three rounds while it was quiet (eval/STUDIES.md)."""
+    this number, never on the worker's timing (eval/STUDIES.md, section
+    `keyframes.adjust_delay_frames`)."""
 
     def __post_init__(self):
         _at_least(self, 0, "min_parallax_deg", "map_every_frame_below", "anchor_keyframes",
@@ -299,15 +274,8 @@ PRESETS: dict[str, dict] = {
     },
 }
 """Named presets: overrides of the defaults (`semvo run --preset NAME`). `fast` is for slower
-CPUs: on an AMD EPYC (2 cores, 2026-12-18, at 9a46c0c) it ran 54-58 frames/s at 1280x960 and
-62-69 at 640x480 where the default ran 45-46 and 46-54, at +31% ATE and +19% velocity error
-std (geometric means over the 8 `semvo bench` sequences, gate off, RANSAC seeds 0 and 1).
-`accurate` is for
-1280x960 or offline runs: on 18 simulated campus-dynamic seeds (71-88, 500 frames at 1280x960,
-gate off) its velocity error std was 15% lower than the default's (90% interval [-23%, -7%]);
-its ATE was 17% higher ([-12%, +55%], within the chance spread of ATE there: a change of the
-RANSAC seed alone moved it by 39%); at 37 instead of 56 frames/s at 1280x960 and 47 instead of
-74 at 640x480 (2 cores, 2026-12-15, at bac9fcd)."""
+CPUs (faster, less accurate); `accurate` is for 1280x960 or offline runs (a smoother
+trajectory, slower). eval/STUDIES.md, section `PRESETS`, has their measured cost."""
 
 
 def make_config(

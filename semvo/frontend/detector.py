@@ -26,9 +26,7 @@ class DetectorConfig:
 
     max_features: int = 300
     """Number of tracks the detector fills up to (existing tracks count). More tracks give a
-    smoother trajectory at a cost in speed: 600 instead of 300 lowered the velocity error std by
-    19% on 18 simulated campus-dynamic runs (1280x960, gate off) but ran at 37.9 instead of
-    55.7 frames/s at 1280x960 and 47.8 instead of 73.7 at 640x480 (2 cores; eval/STUDIES.md)."""
+    smoother trajectory at a cost in speed (eval/STUDIES.md, section `detector.max_features`)."""
     min_distance_px: float = 20.0
     """Minimum distance between two features, and between a new feature and an existing track."""
     quality_level: float = 0.005

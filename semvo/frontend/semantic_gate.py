@@ -65,10 +65,8 @@ class SemanticGateConfig:
     policy_guides_detection: bool = False
     """With the class policy on, new corners are not detected where the policy would drop them
     at once (on the dropped classes; in WINDOW mode also within `window_px` of them), so their
-    share of the feature budget goes to the classes that are kept. Off by default: on the
-    simulated campus-dynamic runs it changed ATE and velocity error only within their
-    run-to-run spread (12 seeds, 71-82: -10% and -3% against the gate off, 90% intervals
-    [-35%, +29%] and [-13%, +7%])."""
+    share of the feature budget goes to the classes that are kept. Off by default: it changed
+    the accuracy only within chance (eval/STUDIES.md, section `semantics.gate.policy_guides_detection`)."""
     policy_verifies_motion: bool = False
     """With the class policy on, tracks of the dynamic classes in `drop_classes` are put on
     probation instead of being dropped (`GateResult.on_probation`): the odometry uses them
@@ -76,10 +74,8 @@ class SemanticGateConfig:
     frame its landmark is a RANSAC or bundle-adjustment outlier (other landmarks get
     `landmark_max_outlier_frames` and may be mapped again). Static classes in the list (sky)
     are still dropped at once. Class ids tell what *can* move; this lets the geometry tell what
-    does, so parked cars (near, static, high-parallax structure) keep serving. Off by default:
-    on 12 simulated campus-dynamic seeds (71-82, 500 frames) the whole gate with it had 12%
-    less velocity error std than without it but 30% more ATE (against the gate off: -5% and
-    +3%)."""
+    does, so parked cars (near, static, high-parallax structure) keep serving. Off by default
+    (eval/STUDIES.md, section `semantics.gate.policy_verifies_motion`)."""
 
     def __post_init__(self):
         if self.window_px < 0:

@@ -45,10 +45,8 @@ class TrackerConfig:
 
     window_px: int = 11
     """Side of the square KLT window (cv2 winSize), pixels. A small window holds less of an
-    object's outline or of a patch's perspective change. Chosen on 21 sequences (simulated
-    robot, vehicle and rapid-motion runs at 1280x960 and 640x480, the real-texture cylinder,
-    the KITTI excerpt): 11 px with 4 pyramid levels against 21 px with 3 lowered the mean ATE
-    by 31% and the velocity error by 19%, better on 16 of 21 in each."""
+    object's outline or of a patch's perspective change (eval/STUDIES.md, section
+    `tracker.window_px`)."""
     pyramid_levels: int = 4
     """Pyramid levels above full resolution (cv2 maxLevel) for a 1280x960 image: KLT follows
     motions up to about window_px * 2**pyramid_levels / 2 pixels (88 px; fast shaking moves a
