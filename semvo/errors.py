@@ -17,10 +17,6 @@ class SequenceError(SemvoError):
     """A sequence folder (images, times, ground truth, labels, meta) is malformed."""
 
 
-class TrajectoryError(SemvoError):
-    """A trajectory file is malformed."""
-
-
 def describe_error(error: BaseException) -> str:
     """One line for a user: a SemvoError's message, an OSError as 'FILE: reason'."""
     if isinstance(error, OSError) and not isinstance(error, SemvoError):

@@ -15,12 +15,13 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from eval.trajectory_io import write_tum
 from semvo import __version__
 from semvo.backend.solver import InlineSolver, ProcessSolver
 from semvo.config import OdometryConfig, SemanticsMode
 from semvo.config_io import save
 from semvo.errors import SemvoError, SequenceError, describe_error
-from semvo.io import Sequence, Trajectory, write_tum
+from semvo.io import Sequence
 from semvo.io.output import make_folder
 from semvo.io.prefetch import prefetch_frames
 from semvo.pipeline import FrameStats, Odometry, OdometryResult
@@ -81,11 +82,8 @@ class RunFolder:
         self._stats_file.flush()
 
     def write_trajectories(self, result: OdometryResult) -> None:
-        write_tum(self.path / "trajectory.txt", Trajectory(result.timestamps, result.poses_T_world_cam))
-        write_tum(
-            self.path / "keyframes.txt",
-            Trajectory(result.keyframe_timestamps, result.keyframe_poses_T_world_cam),
-        )
+        write_tum(self.path / "trajectory.txt", result.timestamps, result.poses_T_world_cam)
+        write_tum(self.path / "keyframes.txt", result.keyframe_timestamps, result.keyframe_poses_T_world_cam)
 
     def write_summary(self, summary: dict) -> None:
         (self.path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

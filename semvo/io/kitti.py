@@ -13,11 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
+from eval.errors import EvalError
+from eval.trajectory_io import TrajectoryFormat, read_poses, write_tum
 from semvo.camera import PinholeCamera, save_calibration
 from semvo.errors import SequenceError
 from semvo.io.images import IMAGE_SUFFIXES, read_image
 from semvo.io.output import make_folder
-from semvo.io.trajectory import Trajectory, read_kitti, write_tum
 
 IMAGE_FOLDERS = ("image_0", "image_l", "image_2", "images")
 KITTI_RATE_HZ = 10.0
@@ -63,10 +64,13 @@ def kitti_to_sequence(kitti_dir: str | Path, out_dir: str | Path, link: bool = T
     )
     (out_dir / "times.txt").write_text("".join(f"{float(t)!r}\n" for t in times))
     if (kitti_dir / "poses.txt").is_file():
-        poses = read_kitti(kitti_dir / "poses.txt").poses_T_world_cam
+        try:
+            _, poses = read_poses(kitti_dir / "poses.txt", TrajectoryFormat.KITTI)
+        except EvalError as exc:
+            raise SequenceError(str(exc)) from exc
         if len(poses) < len(images):
             raise SequenceError(f"{kitti_dir / 'poses.txt'}: {len(poses)} poses for {len(images)} images")
-        write_tum(out_dir / "groundtruth.txt", Trajectory(times, poses[: len(images)]))
+        write_tum(out_dir / "groundtruth.txt", times, poses[: len(images)])
     (out_dir / "meta.yaml").write_text(
         f"name: kitti-{kitti_dir.name}\nrate_hz: {KITTI_RATE_HZ:g}\ndescription: converted from {kitti_dir}\n"
     )

@@ -21,11 +21,12 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from eval.errors import EvalError
 from semvo.camera import Camera, OCamCamera, load_calibration
 from semvo.classes import ClassTable
-from semvo.errors import SemvoError, SequenceError
+from semvo.errors import SequenceError
 from semvo.io.images import IMAGE_SUFFIXES, read_depth, read_image, read_labels
-from semvo.io.trajectory import Trajectory, read_tum
+from semvo.io.trajectory import Trajectory, read_trajectory
 
 log = logging.getLogger(__name__)
 
@@ -169,8 +170,8 @@ class Sequence:
         if not path.is_file():
             return None
         try:
-            return read_tum(path)
-        except SemvoError as exc:
+            return read_trajectory(path)
+        except EvalError as exc:
             raise SequenceError(str(exc)) from exc
 
     def _optional_dir(self, name: str) -> Path | None:

@@ -18,10 +18,10 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from eval.trajectory_io import format_tum_line
 from semvo.camera import Camera, load_calibration, save_calibration
 from semvo.io.images import read_image, write_depth, write_image
 from semvo.io.output import make_folder
-from semvo.io.trajectory import format_tum_line
 
 
 @dataclass

@@ -15,11 +15,11 @@ import cv2
 import numpy as np
 import yaml
 
+from eval.trajectory_io import format_tum_line
 from semvo.camera import Camera, Panorama, save_calibration
 from semvo.classes import ClassTable
 from semvo.io.images import JPEG_QUALITY, discard_frames_from, frame_write_params, write_depth, write_labels
 from semvo.io.output import make_folder
-from semvo.io.trajectory import format_tum_line
 
 
 def write_rgb(path: Path, image: np.ndarray, jpeg_quality: int = JPEG_QUALITY) -> None:

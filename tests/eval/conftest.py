@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 from evo.core import lie_algebra as lie
 from evo.core.trajectory import PoseTrajectory3D
-
-from eval.trajectory_io import write_tum
+from evo.tools import file_interface
 
 SHARED_DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 
@@ -60,11 +59,12 @@ def write_file(tmp_path: Path) -> Callable[[str, str], Path]:
 
 @pytest.fixture
 def write_trajectory(tmp_path: Path) -> Callable[[str, PoseTrajectory3D], Path]:
-    """Write a trajectory as TUM to ``tmp_path / name`` and return the path."""
+    """Write a trajectory as TUM to ``tmp_path / name`` and return the path; evo's writer, whose 18
+    digits keep the metric tests' exact answers exact (eval.trajectory_io writes 9 decimals)."""
 
     def write(name: str, traj: PoseTrajectory3D) -> Path:
         path = tmp_path / name
-        write_tum(path, traj)
+        file_interface.write_tum_trajectory_file(str(path), traj)
         return path
 
     return write

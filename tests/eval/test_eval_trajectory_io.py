@@ -5,23 +5,49 @@ from pathlib import Path
 import numpy as np
 import pytest
 from evo.core import lie_algebra as lie
-from evo.core.trajectory import PosePath3D
+from evo.core.trajectory import PosePath3D, PoseTrajectory3D
 from evo.tools import file_interface
 
 from eval.errors import EvalError
-from eval.trajectory_io import TrajectoryFormat, has_timestamps, read_trajectory, write_tum
+from eval.trajectory_io import TrajectoryFormat, has_timestamps, read_poses, read_trajectory, write_tum
 
 TUM_LINE = "1.0 0 0 0 0 0 0 1\n"
 
 
+def write_curve(path: Path, traj: PoseTrajectory3D) -> None:
+    write_tum(path, traj.timestamps, np.stack(traj.poses_se3))
+
+
 def test_tum_round_trip(tmp_path: Path, curved_trajectory) -> None:
     path = tmp_path / "traj.txt"
-    write_tum(path, curved_trajectory)
+    write_curve(path, curved_trajectory)
     read = read_trajectory(path)
     assert read.meta["format"] is TrajectoryFormat.TUM and has_timestamps(read)
     np.testing.assert_array_equal(read.timestamps, curved_trajectory.timestamps)
-    np.testing.assert_allclose(read.positions_xyz, curved_trajectory.positions_xyz, atol=1e-12)
-    np.testing.assert_allclose(np.stack(read.poses_se3), np.stack(curved_trajectory.poses_se3), atol=1e-12)
+    np.testing.assert_allclose(read.positions_xyz, curved_trajectory.positions_xyz, atol=1e-9)
+    np.testing.assert_allclose(np.stack(read.poses_se3), np.stack(curved_trajectory.poses_se3), atol=1e-8)
+
+
+def test_written_times_read_back_exactly_and_evo_reads_the_file(tmp_path: Path, curved_trajectory) -> None:
+    path = tmp_path / "traj.txt"
+    times = 1.7e9 + np.cumsum(np.random.default_rng(0).uniform(0.05, 0.15, curved_trajectory.num_poses))
+    write_tum(path, times, np.stack(curved_trajectory.poses_se3))
+    timestamps, poses = read_poses(path)
+    np.testing.assert_array_equal(timestamps, times)
+    np.testing.assert_allclose(poses, np.stack(curved_trajectory.poses_se3), atol=1e-8)
+    by_evo = file_interface.read_tum_trajectory_file(str(path))
+    np.testing.assert_allclose(by_evo.positions_xyz, curved_trajectory.positions_xyz, atol=1e-9)
+    np.testing.assert_allclose(np.stack(by_evo.poses_se3), poses, atol=1e-8)
+
+
+def test_read_poses_keeps_kitti_matrices_as_stored(tmp_path: Path, curved_trajectory) -> None:
+    path = tmp_path / "poses.txt"
+    file_interface.write_kitti_poses_file(str(path), PosePath3D(poses_se3=curved_trajectory.poses_se3))
+    timestamps, poses = read_poses(path, TrajectoryFormat.KITTI)
+    np.testing.assert_array_equal(timestamps, np.arange(curved_trajectory.num_poses))
+    np.testing.assert_array_equal(poses[:, :3, :], np.loadtxt(path).reshape(-1, 3, 4))
+    with pytest.raises(EvalError, match=r"line 1: expected 8 numbers \(TUM\), found 12"):
+        read_poses(path, TrajectoryFormat.TUM)
 
 
 def test_kitti_round_trip_uses_indices_as_times(tmp_path: Path, curved_trajectory) -> None:
@@ -56,6 +82,10 @@ def test_slightly_off_kitti_rotation_is_projected_onto_so3(write_file) -> None:
         ("# only a comment\n", "no poses"),
         ("1 2 3 4 5\n", "line 1: expected 8 (TUM) or 12 (KITTI) numbers, found 5"),
         (TUM_LINE + "2.0 0 0 0 0 0 1\n", "line 2: expected 8 numbers like the first line (TUM), found 7"),
+        (
+            "1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0\n",
+            "line 2: expected 12 numbers like the first line (KITTI), found 3",
+        ),
         ("# header\n" + TUM_LINE + "2.0 0 0 zero 0 0 0 1\n", "line 3: not a number"),
         (TUM_LINE + "2.0 0 nan 0 0 0 0 1\n", "line 2: contains nan or inf"),
         (TUM_LINE + TUM_LINE, "line 2: timestamp 1.0 does not increase"),
@@ -82,6 +112,11 @@ def test_missing_file_and_folder_raise_eval_error(tmp_path: Path) -> None:
         read_trajectory(tmp_path)
 
 
-def test_write_into_missing_folder_raises_eval_error(tmp_path: Path, curved_trajectory) -> None:
-    with pytest.raises(EvalError, match="cannot write"):
-        write_tum(tmp_path / "no" / "traj.txt", curved_trajectory)
+def test_comma_separated_values_are_read(write_file) -> None:
+    read = read_trajectory(write_file("traj.txt", "1.0,1,2,3,0,0,0,1\n2.0, 1, 2, 4, 0, 0, 0, 1\n"))
+    np.testing.assert_array_equal(read.positions_xyz, [[1, 2, 3], [1, 2, 4]])
+
+
+def test_write_into_missing_folder_raises_os_error(tmp_path: Path, curved_trajectory) -> None:
+    with pytest.raises(FileNotFoundError, match="traj.txt"):
+        write_curve(tmp_path / "no" / "traj.txt", curved_trajectory)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from sequence_factory import texture_panorama
 
-from semvo.io import read_tum
+from semvo.io import read_trajectory
 from semvo.sim.cylinder import write_cylinder_sequence
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -46,7 +46,7 @@ def test_run_writes_a_complete_run_folder(sequence, tmp_path):
     for name in ("trajectory.txt", "keyframes.txt", "stats.csv", "config.yaml", "summary.json"):
         assert (run / name).is_file(), name
     times = np.loadtxt(sequence / "times.txt")
-    trajectory = read_tum(run / "trajectory.txt")
+    trajectory = read_trajectory(run / "trajectory.txt")
     assert set(trajectory.timestamps) <= set(times)
     rows = (run / "stats.csv").read_text().splitlines()
     assert rows[0] == "frame,t,tracked,inliers,rejected_by_semantics,keyframe,lost,segment,time_ms"
@@ -75,7 +75,7 @@ def test_a_failure_halfway_keeps_a_valid_partial_run(sequence, tmp_path):
     assert "000025.png: cannot read the image" in result.stderr and "partial results kept" in result.stderr
     run = tmp_path / "run"
     assert len((run / "stats.csv").read_text().splitlines()) == 25 + 1
-    assert 15 <= len(read_tum(run / "trajectory.txt")) <= 25
+    assert 15 <= len(read_trajectory(run / "trajectory.txt")) <= 25
     summary = json.loads((run / "summary.json").read_text())
     assert summary["status"] == "failed" and "000025.png" in summary["error"]
 
@@ -189,5 +189,5 @@ def test_a_failing_last_adjustment_still_writes_the_poses(sequence, tmp_path, mo
     assert len(collects) == total
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["status"] == "crashed" and "the solver broke" in summary["error"]
-    kept = read_tum(tmp_path / "run" / "trajectory.txt")
-    assert len(kept) == len(read_tum(tmp_path / "ok" / "trajectory.txt"))
+    kept = read_trajectory(tmp_path / "run" / "trajectory.txt")
+    assert len(kept) == len(read_trajectory(tmp_path / "ok" / "trajectory.txt"))

@@ -16,9 +16,10 @@ from pathlib import Path
 
 import pytest
 
+from eval.trajectory_io import write_tum
 from semvo.backend.solver import InlineSolver
 from semvo.config import make_config, with_semantics
-from semvo.io import Sequence, Trajectory, write_tum
+from semvo.io import Sequence
 from semvo.pipeline import Odometry
 from semvo.runner import run_sequence
 from semvo.semantics_source import label_reader
@@ -68,9 +69,8 @@ def _run_in_process(sequence: Sequence, config, out: Path) -> Path:
     odometry.finish()
     solver.close()
     result = odometry.result()
-    write_tum(out / "trajectory.txt", Trajectory(result.timestamps, result.poses_T_world_cam))
-    keyframes = Trajectory(result.keyframe_timestamps, result.keyframe_poses_T_world_cam)
-    write_tum(out / "keyframes.txt", keyframes)
+    write_tum(out / "trajectory.txt", result.timestamps, result.poses_T_world_cam)
+    write_tum(out / "keyframes.txt", result.keyframe_timestamps, result.keyframe_poses_T_world_cam)
     return out
 
 

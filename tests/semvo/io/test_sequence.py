@@ -118,10 +118,10 @@ def test_malformed_groundtruth_line_names_the_line(tmp_path):
     lines = (root / "groundtruth.txt").read_text().splitlines()
     lines[2] = "100.2 1.0 0 0 0 0 1"
     (root / "groundtruth.txt").write_text("\n".join(lines) + "\n")
-    _expect(root, SequenceError, r"groundtruth.txt:3: expected 8 values")
+    _expect(root, SequenceError, r"groundtruth.txt, line 3: expected 8 numbers like the first line \(TUM\)")
     lines[2] = "100.2 1.0 0 0 0 0 x 1"
     (root / "groundtruth.txt").write_text("\n".join(lines) + "\n")
-    _expect(root, SequenceError, r"groundtruth.txt:3: not a number")
+    _expect(root, SequenceError, r"groundtruth.txt, line 3: not a number")
 
 
 def test_label_map_of_the_wrong_size(tmp_path):
