@@ -1,7 +1,7 @@
 """Small conversions between plain numpy poses and gtsam types, private to the back-end.
 
 Poses are 4x4 homogeneous matrices ``T_a_b`` mapping frame ``b`` coordinates into frame ``a``
-(DESIGN.md). Nothing here leaks gtsam types to callers of :mod:`semvo.backend`.
+(docs/ARCHITECTURE.md). Nothing here leaks gtsam types to callers of :mod:`semvo.backend`.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Sliding-window bundle adjustment of keyframes on bearing measurements (gtsam, C++ factors).
 
-Each observation is a unit bearing in the camera frame (DESIGN.md: x columns, y rows, z the
-optical axis). It becomes a ``gtsam.BearingFactor3D(X(kf), L(lm), Unit3(bearing_cam))``, whose
+Each observation is a unit bearing in the camera frame (docs/ARCHITECTURE.md: x columns, y rows,
+z the optical axis). It becomes a ``gtsam.BearingFactor3D(X(kf), L(lm), Unit3(bearing_cam))``, whose
 prediction is ``T_world_cam.bearing(point_world)``: the direction of the point in the camera
 frame when the pose variable is ``T_world_cam``. The residual is the 2-vector of Unit3 local
 coordinates, whose norm is the angle between measured and predicted rays, so one code path

@@ -1,7 +1,7 @@
 """The camera interface shared by every model.
 
-Frame convention (DESIGN.md): x along image columns (right), y along image rows (down), z the
-viewing direction of the optical axis. Pixels are (x, y) = (column, row), with pixel centres at
+Frame convention (docs/ARCHITECTURE.md): x along image columns (right), y along image rows (down),
+z the viewing direction of the optical axis. Pixels are (x, y) = (column, row), with pixel centres at
 integer coordinates (OpenCV's convention).
 """
 

@@ -1,7 +1,7 @@
 """Annular image <-> panorama (unfolded) remapping, with semvo's panorama convention.
 
-Convention (DESIGN.md): panorama rows are linear in the angle from the optical axis, columns
-linear in azimuth over 360 deg. For an up-mounted camera row 0 is nearest the axis (the sky)
+Convention (docs/ARCHITECTURE.md): panorama rows are linear in the angle from the optical axis,
+columns linear in azimuth over 360 deg. For an up-mounted camera row 0 is nearest the axis (the sky)
 and column 0 lies at image angle 0 (the +x direction), columns increasing clockwise seen from
 above, i.e. with decreasing image angle atan2(y, x). A down mount flips both, so a panorama
 always reads like a normal photograph, sky up. Pixel centres: column j is at azimuth step j

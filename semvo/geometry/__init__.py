@@ -1,8 +1,8 @@
 """Multi-view geometry on bearings: SE(3) / Sim(3) and angle helpers, two-view relative pose,
 triangulation, absolute pose.
 
-Conventions (DESIGN.md): ``T_a_b`` maps frame-``b`` coordinates to frame ``a``; bearings are unit
-3-vectors in the camera frame and may point anywhere on the sphere (rays beyond 90 deg from the
+Conventions (docs/ARCHITECTURE.md): ``T_a_b`` maps frame-``b`` coordinates to frame ``a``; bearings
+are unit 3-vectors in the camera frame and may point anywhere on the sphere (rays beyond 90 deg from the
 optical axis included), so the same code serves pinhole, fisheye and panoramic annular cameras.
 Angles given as parameters are in degrees (``*_deg``); error arrays are in radians (``*_rad``).
 Every RANSAC takes ``rng``, a ``numpy.random.Generator`` or a seed, and is deterministic given it.

@@ -1,7 +1,7 @@
 """Rigid-body helpers: homogeneous transforms, cross-product matrices, SO(3) exp / log, rotation fits.
 
-Frames follow DESIGN.md: ``T_a_b`` is a 4x4 matrix that maps coordinates in frame ``b`` to frame
-``a`` (``X_a = R_a_b @ X_b + t_a_b``), so ``compose(T_a_b, T_b_c)`` is ``T_a_c`` and
+Frames follow docs/ARCHITECTURE.md: ``T_a_b`` is a 4x4 matrix that maps coordinates in frame ``b``
+to frame ``a`` (``X_a = R_a_b @ X_b + t_a_b``), so ``compose(T_a_b, T_b_c)`` is ``T_a_c`` and
 ``invert_transform(T_a_b)`` is ``T_b_a``. Rotation vectors are axis * angle, in radians.
 Every function broadcasts over leading batch dimensions ``[...]``.
 """

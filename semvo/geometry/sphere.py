@@ -1,7 +1,7 @@
 """Helpers for unit vectors on the sphere: bearings, their angles and tangent planes.
 
-Bearings are unit 3-vectors in a camera frame (DESIGN.md); nothing here assumes they lie in front of
-the image plane, so rays beyond 90 deg from the optical axis are handled like any other.
+Bearings are unit 3-vectors in a camera frame (docs/ARCHITECTURE.md); nothing here assumes they lie
+in front of the image plane, so rays beyond 90 deg from the optical axis are handled like any other.
 """
 
 from __future__ import annotations
