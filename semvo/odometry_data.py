@@ -12,7 +12,7 @@ from enum import IntEnum
 import numpy as np
 
 from semvo.backend import PoseGraph
-from semvo.geometry import Sim3, invert_transform
+from semvo.geometry import Sim3, invert_transform, relative_transform
 from semvo.pose_math import blend_poses
 
 
@@ -92,7 +92,7 @@ class Keyframe:
 
     def agree_with(self, previous: Keyframe) -> None:
         """Set `T_kf_previous` from both keyframes' poses as they are now."""
-        self.T_kf_previous = invert_transform(self.T_seg_cam) @ previous.T_seg_cam
+        self.T_kf_previous = relative_transform(self.T_seg_cam, previous.T_seg_cam)
 
 
 @dataclass

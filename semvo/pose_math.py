@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from semvo.geometry import invert_transform, so3_exp, so3_log
+from semvo.geometry import relative_transform, so3_exp, so3_log
 
 
 def extrapolate_pose(history: list[tuple[float, np.ndarray]], t: float) -> np.ndarray:
@@ -14,7 +14,7 @@ def extrapolate_pose(history: list[tuple[float, np.ndarray]], t: float) -> np.nd
         return T1.copy()
     t0, T0 = history[-2]
     ratio = (t - t1) / max(t1 - t0, 1e-9)
-    T_0_1 = invert_transform(T0) @ T1
+    T_0_1 = relative_transform(T0, T1)
     step = np.eye(4)
     step[:3, :3] = so3_exp(ratio * so3_log(T_0_1[:3, :3]))
     step[:3, 3] = ratio * T_0_1[:3, 3]

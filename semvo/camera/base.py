@@ -87,7 +87,7 @@ class Camera(ABC):
             raise ValueError(f"static mask is {mask.shape[1]}x{mask.shape[0]}, "
                              f"camera is {self.width}x{self.height}")
         self.static_mask = mask.reshape(self.height, self.width) > 0
-        self.forget_derived()
+        self._cache.clear()
 
     def valid_mask(self) -> np.ndarray:
         """bool [H, W]: pixels that carry a usable image (model area and static mask)."""
@@ -149,15 +149,12 @@ class Camera(ABC):
 
     # --- derived tables ---------------------------------------------------------------------
     def cached(self, key: Any, build: Callable[[], Any]) -> Any:
-        """The table stored under the hashable `key`, built by `build()` on first use; kept until
-        the calibration changes (`forget_derived`), so other units can share per-camera tables."""
+        """The table stored under the hashable `key`, built by `build()` on first use and kept
+        until the calibration or the static mask changes: per-camera tables that other units share
+        (e.g. `Panorama.for_camera`)."""
         if key not in self._cache:
             self._cache[key] = build()
         return self._cache[key]
-
-    def forget_derived(self) -> None:
-        """Drop every cached table (masks, bearings, panoramas): call after changing the calibration."""
-        self._cache.clear()
 
 
 def angle_from_axis_deg(bearings: np.ndarray) -> np.ndarray:

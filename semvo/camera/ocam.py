@@ -195,7 +195,7 @@ class OCamCamera(Camera):
         """Use only the ring of radii `annulus` (r_min, r_max), pixels around `center` (x, y)."""
         self.annulus = (float(annulus[0]), float(annulus[1]))
         self.annulus_center = (float(center[0]), float(center[1]))
-        self.forget_derived()
+        self._cache.clear()  # masks, bearings and panoramas depend on the annulus
 
     def _model_mask(self) -> np.ndarray:
         pixels = self.pixel_grid()
