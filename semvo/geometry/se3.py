@@ -1,7 +1,7 @@
 """Rigid-body helpers: homogeneous transforms, cross-product matrices, SO(3) exp / log, rotation fits.
 
-Frames follow DESIGN.md: ``T_a_b`` is a 4x4 matrix that maps coordinates in frame ``b`` to frame
-``a`` (``X_a = R_a_b @ X_b + t_a_b``), so ``compose(T_a_b, T_b_c)`` is ``T_a_c`` and
+Frames follow docs/ARCHITECTURE.md: ``T_a_b`` is a 4x4 matrix that maps coordinates in frame ``b``
+to frame ``a`` (``X_a = R_a_b @ X_b + t_a_b``), so ``compose(T_a_b, T_b_c)`` is ``T_a_c`` and
 ``invert_transform(T_a_b)`` is ``T_b_a``. Rotation vectors are axis * angle, in radians.
 Every function broadcasts over leading batch dimensions ``[...]``.
 """
@@ -121,6 +121,12 @@ def compose(T_a_b: np.ndarray, T_b_c: np.ndarray) -> np.ndarray:
     return np.asarray(T_a_b, dtype=float) @ np.asarray(T_b_c, dtype=float)
 
 
+def relative_transform(T_a_b: np.ndarray, T_a_c: np.ndarray) -> np.ndarray:
+    """``T_b_c = inv(T_a_b) @ T_a_c`` for ``[..., 4, 4]`` transforms: frame ``c`` seen from frame ``b``,
+    e.g. a pose-graph edge ``T_kf_frame`` from two ``T_world_cam``."""
+    return compose(invert_transform(T_a_b), T_a_c)
+
+
 def transform_points(T_a_b: np.ndarray, points_b: np.ndarray) -> np.ndarray:
     """Points in frame ``a`` from points in frame ``b``: ``T_a_b [..., 4, 4]``, ``points_b [..., N, 3]``."""
     T_a_b = np.asarray(T_a_b, dtype=float)
@@ -139,3 +145,12 @@ def kabsch_rotation(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None
     if weights is not None:
         dst = dst * np.asarray(weights, dtype=float)[..., None]
     return nearest_rotation(np.swapaxes(dst, -1, -2) @ src)  # of sum_i dst_i src_i^T
+
+
+def blend_poses(T_a: np.ndarray, T_b: np.ndarray, weight: float) -> np.ndarray:
+    """Pose between two 4x4 poses of one frame: rotation along the geodesic from T_a to T_b,
+    translation linear; weight 0 gives T_a, 1 gives T_b."""
+    blended = np.eye(4)
+    blended[:3, :3] = T_a[:3, :3] @ so3_exp(weight * so3_log(T_a[:3, :3].T @ T_b[:3, :3]))
+    blended[:3, 3] = (1.0 - weight) * T_a[:3, 3] + weight * T_b[:3, 3]
+    return blended

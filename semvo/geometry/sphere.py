@@ -1,7 +1,7 @@
 """Helpers for unit vectors on the sphere: bearings, their angles and tangent planes.
 
-Bearings are unit 3-vectors in a camera frame (DESIGN.md); nothing here assumes they lie in front of
-the image plane, so rays beyond 90 deg from the optical axis are handled like any other.
+Bearings are unit 3-vectors in a camera frame (docs/ARCHITECTURE.md); nothing here assumes they lie
+in front of the image plane, so rays beyond 90 deg from the optical axis are handled like any other.
 """
 
 from __future__ import annotations
@@ -23,6 +23,11 @@ def angle_between_rad(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     return np.arctan2(np.linalg.norm(cross(a, b), axis=-1), np.sum(a * b, axis=-1))
+
+
+def angle_between_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`angle_between_rad` in degrees, in [0, 180]: ``[..., 3]`` vectors -> ``[...]``."""
+    return np.degrees(angle_between_rad(a, b))
 
 
 def tangent_basis(unit: np.ndarray) -> np.ndarray:

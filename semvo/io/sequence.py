@@ -21,11 +21,12 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from eval.errors import EvalError
 from semvo.camera import Camera, OCamCamera, load_calibration
 from semvo.classes import ClassTable
-from semvo.errors import SemvoError, SequenceError
+from semvo.errors import SequenceError
 from semvo.io.images import IMAGE_SUFFIXES, read_depth, read_image, read_labels
-from semvo.io.trajectory import Trajectory, read_tum
+from semvo.io.trajectory import Trajectory, read_trajectory
 
 log = logging.getLogger(__name__)
 
@@ -169,8 +170,8 @@ class Sequence:
         if not path.is_file():
             return None
         try:
-            return read_tum(path)
-        except SemvoError as exc:
+            return read_trajectory(path)
+        except EvalError as exc:
             raise SequenceError(str(exc)) from exc
 
     def _optional_dir(self, name: str) -> Path | None:
@@ -218,9 +219,7 @@ class Sequence:
         starts, ends = runs[0::2], runs[1::2]
         longest = int(np.argmax(ends - starts))
         r_min, r_max = float(starts[longest]), float(ends[longest] - 1)
-        self.camera.annulus = (r_min, r_max)
-        self.camera.annulus_center = (float(cx), float(cy))
-        self.camera._cache.clear()
+        self.camera.set_annulus((r_min, r_max), (float(cx), float(cy)))
         note = (f"no annulus in the calibration: estimated r = {r_min:g}..{r_max:g} px from the "
                 f"dark pixels of the first {count} frames")
         self.notes.append(note)

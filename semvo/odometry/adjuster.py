@@ -24,7 +24,7 @@ from semvo.backend.solver import InlineSolver, Job, JobResult, Ticket
 from semvo.backend.window import WindowConfig, WindowResult
 from semvo.config import KeyframeConfig, OdometryConfig
 from semvo.frontend import MotionProbation
-from semvo.geometry import invert_transform
+from semvo.geometry import relative_transform
 from semvo.odometry.map import attached_pose, mapped_points, seen_twice
 from semvo.odometry.motion import MotionPrior
 from semvo.odometry.state import AttachedFrame, Interval, Keyframe, Segment, TrackedFrame
@@ -233,7 +233,7 @@ class Adjuster:
                 segment.pose_graph.add_relative(
                     previous.kf_id,
                     keyframe.kf_id,
-                    invert_transform(previous.T_seg_cam) @ keyframe.T_seg_cam,
+                    relative_transform(previous.T_seg_cam, keyframe.T_seg_cam),
                     np.radians(config.pose_graph_sigma_rot_deg),
                     config.pose_graph_sigma_trans,
                 )
@@ -267,7 +267,7 @@ class Adjuster:
         by T_seg_cam [4, 4], and with `history` (`MotionPrior.index`) its motion-prior entry too."""
         frame_index, t, kf_id, _ = segment.frames[position]
         segment.frames[position] = AttachedFrame(
-            frame_index, t, kf_id, invert_transform(T_seg_kf) @ T_seg_cam
+            frame_index, t, kf_id, relative_transform(T_seg_kf, T_seg_cam)
         )
         if history is not None and t in history:
             self._motion.history[history[t]] = (t, segment.sim3_world_seg.apply_pose(T_seg_cam))

@@ -20,6 +20,7 @@ from semvo.geometry import (
     Triangulation,
     estimate_essential,
     invert_transform,
+    relative_transform,
     triangulate,
 )
 from semvo.io import Frame
@@ -119,7 +120,7 @@ class Initializer:
                 segment, pending.frame_index, pending.ids, pending.bearings, first.T_seg_cam
             )[0]
             if T_seg_cam is not None:
-                T_kf_cam = invert_transform(first.T_seg_cam) @ T_seg_cam
+                T_kf_cam = relative_transform(first.T_seg_cam, T_seg_cam)
                 odometry_map.attach(segment, pending.frame_index, pending.t, first.kf_id, T_kf_cam)
                 posed.append(pending)
         segment.frames.sort(key=lambda item: item.frame_index)
@@ -158,7 +159,7 @@ class Initializer:
         for item in resectioned:
             T_seg_cam = result.poses_T_seg_cam[INIT_FRAME_POSE_ID + item.frame_index]
             segment.frames[item.position] = AttachedFrame(
-                item.frame_index, item.t, first.kf_id, invert_transform(first.T_seg_cam) @ T_seg_cam
+                item.frame_index, item.t, first.kf_id, relative_transform(first.T_seg_cam, T_seg_cam)
             )
         keyframes = {first.kf_id: first, second.kf_id: second}
         outliers = result.outlier_observations

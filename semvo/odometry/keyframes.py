@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 from semvo.config import KeyframeConfig
+from semvo.geometry import angle_between_deg
 from semvo.odometry.state import Interval, Keyframe, Segment, TrackedFrame
-from semvo.pose_math import angle_between_deg
 
 
 class KeyframeSchedule:

@@ -11,9 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from semvo.config import KeyframeConfig
-from semvo.geometry import nearest_rotation, triangulate
+from semvo.geometry import Sim3, nearest_rotation, triangulate
 from semvo.odometry.state import AttachedFrame, Keyframe, Segment
-from semvo.pose_math import Sim3
 
 
 class OdometryMap:

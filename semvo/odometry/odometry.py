@@ -38,7 +38,7 @@ from semvo.frontend import (
     SemanticGate,
     Tracks,
 )
-from semvo.geometry import RansacOptions, invert_transform
+from semvo.geometry import RansacOptions, relative_transform
 from semvo.io import Frame
 from semvo.odometry.adjuster import Adjuster
 from semvo.odometry.initializer import Initializer
@@ -61,7 +61,6 @@ from semvo.odometry.state import (
     keyframe_poses,
 )
 from semvo.odometry.tracking import PoseTracker
-from semvo.pose_math import pixel_angle_deg
 
 
 class Odometry:
@@ -80,7 +79,7 @@ class Odometry:
         self.camera = camera
         self.tracker = FeatureTracker(camera, scaled_detector(config, camera), config.tracker)
         self.gate = SemanticGate(config.semantics.gate, classes or ClassTable.load())
-        threshold_deg = config.tracking.ransac_threshold_px * pixel_angle_deg(camera)
+        threshold_deg = config.tracking.ransac_threshold_px * camera.pixel_angle_deg()
         if not threshold_deg < 90.0:
             raise ConfigError(
                 f"tracking.ransac_threshold_px: {config.tracking.ransac_threshold_px} px is "
@@ -336,7 +335,7 @@ class Odometry:
         if len(mapped_ids) < self.config.keyframes.map_every_frame_below:
             self.map.triangulate_new(segment, ids, bearings, T_seg_cam)
         keyframe = segment.keyframes[-1]
-        T_kf_cam = invert_transform(keyframe.T_seg_cam) @ T_seg_cam
+        T_kf_cam = relative_transform(keyframe.T_seg_cam, T_seg_cam)
         self.map.attach(segment, frame.index, frame.t, keyframe.kf_id, T_kf_cam)
         self.keyframes.tracked(TrackedFrame(frame.index, frame.t, ids, bearings, len(segment.frames) - 1))
         self.motion.remember(segment, frame.t, T_seg_cam)

@@ -17,9 +17,8 @@ from semvo.camera import Camera
 from semvo.classes import UNKNOWN_LABEL
 from semvo.config import OdometryConfig
 from semvo.frontend import FeatureTracker, SemanticGate
-from semvo.geometry import invert_transform, transform_points
+from semvo.geometry import angle_between_deg, invert_transform, transform_points
 from semvo.odometry.state import Keyframe, Segment
-from semvo.pose_math import angle_between_deg, pixel_angle_deg
 
 # A landmark found again within this distance of a live track's pixel is the same corner: a mapped
 # track keeps it, an unmapped one hands it back.
@@ -156,7 +155,7 @@ class LandmarkRefinder:
         )
         bearings = self.camera.unproject(pixels.astype(np.float64))
         found &= np.all(np.isfinite(bearings), axis=1)
-        max_error_deg = self.config.tracking.refind_max_error_px * pixel_angle_deg(self.camera)
+        max_error_deg = self.config.tracking.refind_max_error_px * self.camera.pixel_angle_deg()
         found[found] &= angle_between_deg(bearings[found], predicted_bearings[found]) < max_error_deg
         # Most landmarks looked for are not visible (gone behind static structure, or changed too
         # much): look again after 1, 2, 4, then every `REFIND_MAX_WAIT` frames.

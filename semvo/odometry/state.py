@@ -14,8 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from semvo.backend import PoseGraph
-from semvo.geometry import invert_transform
-from semvo.pose_math import Sim3, blend_poses
+from semvo.geometry import Sim3, blend_poses, invert_transform, relative_transform
 
 
 class State(Enum):
@@ -99,7 +98,7 @@ class Keyframe:
 
     def agree_with(self, previous: Keyframe) -> None:
         """Set `T_kf_previous` from both keyframes' poses as they are now."""
-        self.T_kf_previous = invert_transform(self.T_seg_cam) @ previous.T_seg_cam
+        self.T_kf_previous = relative_transform(self.T_seg_cam, previous.T_seg_cam)
 
 
 class AttachedFrame(NamedTuple):
