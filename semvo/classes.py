@@ -6,9 +6,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from semvo.errors import SequenceError
+from semvo.yaml_io import read_yaml
 
 DEFAULT_CLASSES_FILE = Path(__file__).resolve().parents[1] / "sequences" / "classes.yaml"
 UNKNOWN_LABEL = 255
@@ -72,8 +72,8 @@ class ClassTable:
         """Read a class table file (a mapping with a `classes:` list)."""
         path = Path(path)
         try:
-            data = yaml.safe_load(path.read_text())
-        except (OSError, yaml.YAMLError) as exc:
+            data = read_yaml(path)
+        except ValueError as exc:
             raise SequenceError(f"{path}: cannot read the class table ({exc})") from exc
         if not isinstance(data, dict) or "classes" not in data:
             raise SequenceError(f"{path}: expected a mapping with a 'classes' list")

@@ -11,6 +11,7 @@ from pathlib import Path
 import yaml
 
 from semvo.errors import SemvoError
+from semvo.yaml_io import read_yaml
 
 
 class ConfigError(SemvoError):
@@ -107,8 +108,8 @@ def load_overrides(path: str | Path) -> dict:
     """Read a YAML configuration file as a nested dict."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
+        data = read_yaml(path)
+    except ValueError as exc:
         raise ConfigError(f"{path}: cannot read the configuration ({exc})") from exc
     if data is None:
         return {}

@@ -20,6 +20,7 @@ from semvo.camera.base import Camera
 from semvo.camera.ocam import OCamCamera
 from semvo.camera.pinhole import PinholeCamera
 from semvo.errors import CalibrationError
+from semvo.yaml_io import parse_yaml
 
 MODELS = ("ocam", "pinhole")
 
@@ -49,8 +50,8 @@ def _parse_yaml(path: Path, text: str) -> dict:
     text = re.sub(r"^%YAML:1\.0\s*$", "", text, count=1, flags=re.MULTILINE)
     text = text.replace("!!opencv-matrix", "")
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
+        data = parse_yaml(text)
+    except ValueError as exc:
         raise CalibrationError(f"{path}: not valid YAML ({exc})") from exc
     if not isinstance(data, dict):
         raise CalibrationError(f"{path}: expected a YAML mapping of calibration keys")

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from eval.errors import EvalError
 from semvo.camera import Camera, OCamCamera, load_calibration
@@ -27,6 +26,7 @@ from semvo.classes import ClassTable
 from semvo.errors import SequenceError
 from semvo.io.images import IMAGE_SUFFIXES, read_depth, read_image, read_labels
 from semvo.io.trajectory import Trajectory, read_trajectory
+from semvo.yaml_io import read_yaml
 
 log = logging.getLogger(__name__)
 
@@ -102,13 +102,17 @@ class Sequence:
         if not path.is_file():
             return {}
         try:
-            meta = yaml.safe_load(path.read_text())
-        except (OSError, yaml.YAMLError) as exc:
+            meta = read_yaml(path)
+        except ValueError as exc:
             raise SequenceError(f"{path}: cannot read meta.yaml ({exc})") from exc
         if meta is None:
             return {}
         if not isinstance(meta, dict):
             raise SequenceError(f"{path}: meta.yaml must be a mapping")
+        for key in ("name", "description"):
+            if key in meta and not isinstance(meta[key], str):
+                value = meta[key]
+                raise SequenceError(f"{path}: '{key}' must be text, got {type(value).__name__} {value!r}")
         unknown = set(meta) - META_KEYS
         if unknown:
             raise SequenceError(f"{path}: unknown key(s) {', '.join(sorted(unknown))} "
