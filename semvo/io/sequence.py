@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import logging
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,6 +34,10 @@ log = logging.getLogger(__name__)
 CALIBRATION_NAMES = ("calib.yaml", "calib_results.txt")
 DEFAULT_RATE_HZ = 10.0
 META_KEYS = {"name", "rate_hz", "description", "classes"}
+# A timestamp in seconds: a plain decimal number (Python's float() would also take "0_1", "nan", "inf").
+_SECONDS = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+# Median frame step above which times.txt looks like nanoseconds (or microseconds), not seconds.
+IMPLAUSIBLE_STEP_S = 1e5
 ANNULUS_FRAMES = 10
 DARK_LEVEL = 12  # grey level below which a pixel counts as outside the lens' image circle
 
@@ -143,7 +148,9 @@ class Sequence:
         folder = self.path / "images"
         if not folder.is_dir():
             raise SequenceError(f"{folder}: images folder not found")
-        paths = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+        # In numeric order: 2.jpg before 10.jpg (zero-padded names sort as they always did).
+        paths = sorted((p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES),
+                       key=lambda p: natural_key(p.name))
         if not paths:
             raise SequenceError(f"{folder}: no images (expected .png or .jpg files)")
         return paths
@@ -156,17 +163,22 @@ class Sequence:
         for number, line in enumerate(path.read_text().splitlines(), start=1):
             if not line.strip() or line.lstrip().startswith("#"):
                 continue
-            try:
-                times.append(float(line.split()[0]))
-            except ValueError:
-                raise SequenceError(f"{path}:{number}: not a timestamp: '{line.strip()}'") from None
+            text = line.split()[0]
+            if not _SECONDS.fullmatch(text):
+                raise SequenceError(f"{path}:{number}: not a timestamp in seconds: '{line.strip()}'")
+            times.append(float(text))
             numbers.append(number)
         if len(times) != len(self.image_paths):
             raise SequenceError(f"{path}: {len(times)} timestamps for {len(self.image_paths)} images")
         times = np.array(times)
+        for i in np.flatnonzero(~np.isfinite(times)):
+            raise SequenceError(f"{path}:{numbers[i]}: timestamp {float(times[i])!r} is too large")
         for i in np.flatnonzero(np.diff(times) <= 0):
             raise SequenceError(f"{path}:{numbers[i + 1]}: timestamps must increase strictly "
                                 f"({float(times[i])!r} then {float(times[i + 1])!r})")
+        if len(times) > 1 and np.median(np.diff(times)) > IMPLAUSIBLE_STEP_S:
+            log.warning(f"{path}: the median step between frames is {np.median(np.diff(times)):.3g} s: "
+                        "these look like nanoseconds or microseconds; times.txt must be in seconds")
         return times
 
     def _read_groundtruth(self) -> Trajectory | None:
@@ -275,3 +287,9 @@ class Sequence:
 
     def duration(self) -> float:
         return float(self.timestamps[-1] - self.timestamps[0]) if len(self) > 1 else 0.0
+
+
+def natural_key(name: str) -> tuple:
+    """Sort key of a file name that orders its digit runs by value: 'f2.png' before 'f10.png'."""
+    return tuple((0, int(part), part) if part.isdigit() else (1, 0, part)
+                 for part in re.split(r"(\d+)", name) if part)

@@ -113,6 +113,30 @@ def test_times_with_wrong_count_or_not_increasing(tmp_path):
     _expect(root, SequenceError, r"times.txt:3: not a timestamp")
 
 
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf", "0_1", "0x10", "1e400"])
+def test_times_that_are_not_finite_plain_seconds_are_refused_by_line(tmp_path, value):
+    root = make_sequence(tmp_path / "seq")
+    (root / "times.txt").write_text(f"1.0\n2.0\n{value}\n3.0\n")
+    message = "is too large" if value == "1e400" else "not a timestamp in seconds"
+    _expect(root, SequenceError, rf"times.txt:3: .*{message}")
+
+
+def test_times_in_nanoseconds_get_a_warning(tmp_path, caplog):
+    root = make_sequence(tmp_path / "seq")
+    stamps_ns = [1_700_000_000_000_000_000 + 33_333_333 * i for i in range(4)]
+    (root / "times.txt").write_text("".join(f"{stamp}\n" for stamp in stamps_ns))
+    Sequence(root)
+    assert "look like nanoseconds or microseconds; times.txt must be in seconds" in caplog.text
+
+
+def test_frame_names_without_zero_padding_are_taken_in_numeric_order(tmp_path):
+    root = make_sequence(tmp_path / "seq", frames=12, semantics=False, depth=False)
+    for path in (root / "images").iterdir():
+        path.rename(path.with_name(f"{int(path.stem)}.png"))
+    sequence = Sequence(root)
+    assert [p.stem for p in sequence.image_paths] == [str(i) for i in range(12)]
+
+
 def test_malformed_groundtruth_line_names_the_line(tmp_path):
     root = make_sequence(tmp_path / "seq")
     lines = (root / "groundtruth.txt").read_text().splitlines()
