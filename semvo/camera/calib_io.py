@@ -58,6 +58,24 @@ def _parse_yaml(path: Path, text: str) -> dict:
     return data
 
 
+MAX_IMAGE_SIDE = 16384
+"""The largest image width or height a calibration may give, in pixels (the camera's tables are
+several arrays of that size; a typo such as 1e10 must not end in a MemoryError)."""
+
+
+def image_size(width, height, source: str) -> tuple[int, int]:
+    """(width, height) in pixels from a calibration's values: whole numbers in 1..MAX_IMAGE_SIDE."""
+    try:
+        size = (float(width), float(height))
+    except (TypeError, ValueError):
+        raise CalibrationError(f"{source}: image size must be numbers, got {width!r} x {height!r}") from None
+    for value in size:
+        if not (value.is_integer() and 1 <= value <= MAX_IMAGE_SIDE):
+            raise CalibrationError(f"{source}: image size must be whole numbers of pixels from 1 to "
+                                   f"{MAX_IMAGE_SIDE}, got {size[0]:g} x {size[1]:g}")
+    return int(size[0]), int(size[1])
+
+
 def _require(data: dict, key: str, source: str):
     if key not in data or data[key] is None:
         raise CalibrationError(f"{source}: missing key '{key}'")
@@ -85,10 +103,8 @@ def camera_from_dict(data: dict, source: str = "<calibration>") -> Camera:
     unknown = sorted(set(data) - common - specific)
     if unknown:
         raise CalibrationError(f"{source}: unknown key(s) for model '{model}': {', '.join(unknown)}")
-    width = int(_numbers(_require(data, "width", source), "width", source, 1)[0])
-    height = int(_numbers(_require(data, "height", source), "height", source, 1)[0])
-    if width <= 0 or height <= 0:
-        raise CalibrationError(f"{source}: image size must be positive, got {width}x{height}")
+    width, height = image_size(_numbers(_require(data, "width", source), "width", source, 1)[0],
+                               _numbers(_require(data, "height", source), "height", source, 1)[0], source)
     mount = data.get("mount", "up")
     if mount not in ("up", "down"):
         raise CalibrationError(f"{source}: mount must be 'up' or 'down', got {mount!r}")
@@ -139,8 +155,8 @@ def _read_ocamcalib_txt(path: Path, text: str) -> OCamCamera:
     if len(center) != 2 or len(affine) != 3 or len(size) != 2:
         raise CalibrationError(f"{path}: centre needs 2 values, affine 3, image size 2")
     center_row, center_col = center
-    height, width = size
-    return OCamCamera(int(width), int(height), poly=counted(poly_block, "polynomial"),
+    width, height = image_size(size[1], size[0], str(path))
+    return OCamCamera(width, height, poly=counted(poly_block, "polynomial"),
                       center=(center_col, center_row), affine=affine, inv_poly=inv_poly,
                       source=str(path))
 
@@ -171,8 +187,10 @@ def _read_camodocal(path: Path, data: dict) -> OCamCamera:
         annulus = (float(data["min_r"]), float(data["max_r"]))
         if "center_x" in data and "center_y" in data:
             annulus_center = (float(data["center_x"]), float(data["center_y"]))
+    width, height = image_size(_require(data, "image_width", source), _require(data, "image_height", source),
+                               source)
     return OCamCamera(
-        int(_require(data, "image_width", source)), int(_require(data, "image_height", source)),
+        width, height,
         poly=_indexed(_require(data, "poly_parameters", source), "poly_parameters", source),
         center=center, affine=(c, d, e),
         inv_poly=(_indexed(data["inv_poly_parameters"], "inv_poly_parameters", source)
@@ -185,12 +203,13 @@ def _read_kimera(path: Path, data: dict) -> OCamCamera:
     if data["camera_model"] != "omni":
         raise CalibrationError(f"{source}: only Kimera's 'omni' camera_model is read here, "
                                f"got '{data['camera_model']}' (write a semvo calib.yaml instead)")
-    width, height = _numbers(_require(data, "resolution", source), "resolution", source, 2)
+    resolution = _numbers(_require(data, "resolution", source), "resolution", source, 2)
+    width, height = image_size(*resolution, source)
     poly = _numbers(_require(data, "distortion_coefficients", source), "distortion_coefficients", source)
     a, b, c = _numbers(_require(data, "omni_affine", source), "omni_affine", source, 3)
     inv_poly = data.get("omni_pol_inv")
     return OCamCamera(
-        int(width), int(height), poly=[-v for v in poly],
+        width, height, poly=[-v for v in poly],
         center=_numbers(_require(data, "omni_distortion_center", source),
                         "omni_distortion_center", source, 2),
         affine=(c, b, a),

@@ -98,6 +98,10 @@ def _write(path, text):
     ("model: ocam\nwidth: 64\nheight: 48\npoly: [-5, 0, 0.1]\ncenter: [32, 24]\nmount: sideways\n",
      "mount must be"),
     ("[1, 2", "not valid YAML"),
+    ("model: pinhole\nwidth: 1e10\nheight: 10\nfx: 5\nfy: 5\ncx: 5\ncy: 5\n",
+     r"image size must be whole numbers of pixels from 1 to 16384, got 1e\+?10 x 10"),
+    ("model: pinhole\nwidth: 640.7\nheight: 480\nfx: 5\nfy: 5\ncx: 5\ncy: 5\n", "got 640.7 x 480"),
+    ("model: pinhole\nwidth: 0\nheight: 480\nfx: 5\nfy: 5\ncx: 5\ncy: 5\n", "got 0 x 480"),
 ])
 def test_bad_calibrations_name_the_file_and_problem(tmp_path, text, message):
     path = _write(tmp_path / "calib.yaml", text)
