@@ -94,9 +94,6 @@ class ClassTable:
     def by_id(self, class_id: int) -> SemanticClass | None:
         return self._by_id.get(int(class_id))
 
-    def dynamic_ids(self) -> list[int]:
-        return [c.id for c in self.classes if c.dynamic]
-
     def foreign_ids(self, counts: np.ndarray) -> list[int]:
         """The ids with pixels in `counts` ([256] pixels per label id) that are neither a class
         of this table nor unknown (255), ascending."""
@@ -108,7 +105,3 @@ class ClassTable:
         for c in self.classes:
             palette[c.id] = c.color
         return palette
-
-    def to_entries(self) -> list[dict]:
-        return [{"id": c.id, "name": c.name, "color": list(c.color), "dynamic": c.dynamic}
-                for c in self.classes]

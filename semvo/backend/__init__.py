@@ -4,7 +4,7 @@ Plain numpy in and out (4x4 ``T_world_cam``, ``[3]`` points, unit bearings in th
 no gtsam type reaches a caller.
 """
 
-from semvo.backend.pose_graph import PoseGraph, PoseGraphConfig, attach_frames
+from semvo.backend.pose_graph import PoseGraph, PoseGraphConfig
 from semvo.backend.window import RobustKernel, WindowConfig, WindowProblem, WindowResult, optimize_window
 
 __all__ = [
@@ -14,6 +14,5 @@ __all__ = [
     "WindowConfig",
     "WindowProblem",
     "WindowResult",
-    "attach_frames",
     "optimize_window",
 ]

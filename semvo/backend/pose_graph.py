@@ -18,7 +18,6 @@ import numpy as np
 from gtsam.symbol_shorthand import X
 
 from semvo.backend._pose import from_pose3, to_pose3
-from semvo.geometry import compose
 
 
 @dataclass(frozen=True)
@@ -133,19 +132,3 @@ class PoseGraph:
         for kf_id in self._in_isam:
             poses[kf_id] = from_pose3(estimate.atPose3(X(kf_id)))
         return poses
-
-
-def attach_frames(
-    keyframe_poses: dict[int, np.ndarray], frame_to_keyframe: dict[int, tuple[int, np.ndarray]]
-) -> dict[int, np.ndarray]:
-    """Poses of non-keyframe frames from their keyframe's pose: ``T_world_frame = T_world_kf @ T_kf_frame``.
-
-    ``keyframe_poses``: keyframe id -> 4x4 ``T_world_cam``; ``frame_to_keyframe``: frame index ->
-    (keyframe id, 4x4 ``T_kf_frame``). Returns frame index -> 4x4 ``T_world_cam``.
-    """
-    out = {}
-    for frame, (kf_id, T_kf_frame) in frame_to_keyframe.items():
-        if kf_id not in keyframe_poses:
-            raise ValueError(f"frame {frame} is attached to keyframe {kf_id}, which has no pose")
-        out[frame] = compose(keyframe_poses[kf_id], T_kf_frame)
-    return out

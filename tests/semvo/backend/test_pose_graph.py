@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from semvo.backend import PoseGraph, attach_frames
+from semvo.backend import PoseGraph
 from semvo.geometry import relative_transform
 
 SIGMA_ROT, SIGMA_TRANS = 0.003, 0.01  # rad, m: noise injected on every odometry edge
@@ -107,13 +107,3 @@ def test_bad_edges_raise(sim):
         graph.add_keyframe(0, np.eye(4))
     with pytest.raises(ValueError, match="rotation"):
         graph.add_keyframe(1, np.diag([2.0, 1.0, 1.0, 1.0]))
-
-
-def test_attach_frames_composes_exactly(sim, rng):
-    keyframes = {3: sim.transform(np.array([0.1, -0.2, 0.3]), np.array([1.0, 2.0, 3.0]))}
-    T_kf_frame = sim.transform(np.array([0.0, 0.05, -0.02]), np.array([0.1, 0.0, -0.2]))
-    frames = attach_frames(keyframes, {10: (3, T_kf_frame), 11: (3, np.eye(4))})
-    np.testing.assert_array_equal(frames[10], keyframes[3] @ T_kf_frame)
-    np.testing.assert_array_equal(frames[11], keyframes[3])
-    with pytest.raises(ValueError, match="keyframe 4"):
-        attach_frames(keyframes, {12: (4, np.eye(4))})
