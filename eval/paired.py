@@ -82,3 +82,39 @@ def format_change(values, reference, digits: int = 0) -> str:
         return f"{100 * (values.mean() / reference.mean() - 1):+.{digits}f}%"
     paired = change_of_means(values, reference)
     return f"{100 * paired.change:+.{digits}f}% [{100 * paired.low:+.0f}%, {100 * paired.high:+.0f}%]"
+
+
+def format_relative_change(value, reference) -> str:
+    """'+1.7%': the change of `value` against `reference` in percent; n/a when either is missing
+    (None) or `reference` is 0."""
+    if value is None or reference in (None, 0):
+        return "n/a"
+    return f"{100 * (value - reference) / reference:+.1f}%"
+
+
+def format_paired_change(results: dict[str, dict[str, dict]], variant: str, key: str,
+                         reference: str = "none") -> str:
+    """'+1.7% [-20%, +31%]': the change of `variant`'s mean `key` against `reference`'s over the
+    sequences of `results` ({sequence: {variant: figures}}) that ran both, with its paired
+    interval from 2 pairs on; n/a when a figure is missing or the reference's mean is not positive."""
+    paired = [runs for runs in results.values() if variant in runs and reference in runs]
+    values = [runs[variant].get(key) for runs in paired]
+    references = [runs[reference].get(key) for runs in paired]
+    if not values or any(v is None or not np.isfinite(v) for v in [*values, *references]):
+        return "n/a"
+    if not np.mean(references) > 0:
+        return "n/a"
+    return format_change(values, references, digits=1)
+
+
+def chance_pairs(by_seed: dict[str, dict], seeds: list) -> list[tuple[object, dict[str, dict[str, dict]]]]:
+    """What the RANSAC seed alone changes: for each of `seeds` after the first, (that seed,
+    {sequence: {"first": figures with the first seed, "other": figures with that seed}}) over
+    the sequences of `by_seed` ({sequence: {seed: figures}}) that ran both seeds. Compare
+    "other" against "first" with `format_relative_change` or `format_paired_change`."""
+    if not seeds:
+        return []
+    first = seeds[0]
+    return [(other, {name: {"first": per_seed[first], "other": per_seed[other]}
+                     for name, per_seed in by_seed.items() if first in per_seed and other in per_seed})
+            for other in seeds[1:]]

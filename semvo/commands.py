@@ -172,8 +172,8 @@ def run(args: argparse.Namespace, quiet: bool = False) -> int:
 
 
 def compare(args: argparse.Namespace, quiet: bool = False) -> int:
-    from semvo.bench import compare as run_compare
     from semvo.config import SemanticsMode
+    from semvo.suites import compare as run_compare
 
     run_compare(
         args.inputs,
@@ -192,7 +192,7 @@ def compare(args: argparse.Namespace, quiet: bool = False) -> int:
 
 
 def bench(args: argparse.Namespace, quiet: bool = False) -> int:
-    from semvo.bench import bench as run_bench
+    from semvo.suites import bench as run_bench
 
     shared = args.shared_data if args.shared_data.is_dir() else None
     text = run_bench(args.results, args.cache, args.frames, shared, quiet=quiet,

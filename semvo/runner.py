@@ -98,32 +98,44 @@ def default_run_dir(sequence: Sequence, root: Path = Path("runs")) -> Path:
     return root / f"{sequence.path.resolve().name}-{time.strftime('%Y%m%d-%H%M%S')}"
 
 
-def accuracy_against_groundtruth(run_dir: Path, sequence: Sequence, tracked_frames: int) -> dict:
-    """ape_trans_rmse_pct and rpe_trans_rmse (Sim3-aligned, 1-frame RPE) from eval/."""
+def evaluate_run(run_dir: Path, groundtruth: Path | None) -> dict:
+    """eval's figures of a run folder (``eval.metrics.evaluate``): Sim3-aligned, 1-frame RPE,
+    tracking figures from its stats.csv; without `groundtruth` only those that need none."""
     from eval.metrics import evaluate
 
-    if sequence.groundtruth is None:
-        return {}
-    if tracked_frames < 3:
-        return {"ape_trans_rmse_pct": None, "rpe_trans_rmse": None}
-    metrics = evaluate(
-        run_dir / "trajectory.txt",
-        sequence.path / "groundtruth.txt",
-        align="sim3",
-        rpe_delta="1f",
-        stats_csv=run_dir / "stats.csv",
+    return evaluate(
+        run_dir / "trajectory.txt", groundtruth, align="sim3", rpe_delta="1f", stats_csv=run_dir / "stats.csv"
     )
-    return {
-        key: metrics.get(key)
-        for key in (
-            "ape_trans_rmse",
-            "ape_trans_rmse_pct",
-            "rpe_trans_rmse",
-            "rpe_rot_rmse_deg",
-            "velocity_err_std",
-            "path_length_m",
-        )
-    }
+
+
+SUMMARY_ACCURACY_KEYS = (
+    "ape_trans_rmse",
+    "ape_trans_rmse_pct",
+    "rpe_trans_rmse",
+    "rpe_rot_rmse_deg",
+    "velocity_err_std",
+    "path_length_m",
+)
+"""The figures against ground truth that summary.json holds."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What `run_and_evaluate` gives: the summary and, where it was computed, the evaluation."""
+
+    summary: dict
+    """summary.json's figures."""
+    metrics: dict | None
+    """``evaluate_run``'s figures against the sequence's ground truth; None without ground truth
+    or with fewer than 3 tracked frames (then the summary's accuracy figures are None)."""
+
+
+def _accuracy_against_groundtruth(run_dir: Path, sequence: Sequence, tracked_frames: int) -> dict | None:
+    """`evaluate_run` against the sequence's groundtruth.txt; None when there is none or fewer
+    than 3 frames were tracked."""
+    if sequence.groundtruth is None or tracked_frames < 3:
+        return None
+    return evaluate_run(run_dir, sequence.path / "groundtruth.txt")
 
 
 def run_sequence(
@@ -139,6 +151,20 @@ def run_sequence(
 
     `viewer`: log to rerun (a live viewer and/or an .rrd file) while running. `progress_label`:
     the progress bar's text (default "semvo run NAME"), e.g. which of a suite's runs this is."""
+    return run_and_evaluate(sequence, config, run_dir, quiet, max_frames, viewer, progress_label).summary
+
+
+def run_and_evaluate(
+    sequence: Sequence,
+    config: OdometryConfig,
+    run_dir: Path,
+    quiet: bool = False,
+    max_frames: int | None = None,
+    viewer: RerunOptions | None = None,
+    progress_label: str | None = None,
+) -> RunResult:
+    """`run_sequence`, keeping the full evaluation against ground truth that the summary's
+    accuracy figures come from (a suite's report needs more of it)."""
     if config.semantics.mode is not SemanticsMode.NONE and config.semantics.mode is not None:
         labels = label_reader(sequence, config.semantics)
     else:
@@ -208,13 +234,17 @@ def run_sequence(
     }
     if error is not None:
         summary["error"] = f"{type(error).__name__}: {error}"
-    summary.update(accuracy_against_groundtruth(run_dir, sequence, len(result.timestamps)))
+    metrics = _accuracy_against_groundtruth(run_dir, sequence, len(result.timestamps))
+    if metrics is not None:
+        summary.update({key: metrics.get(key) for key in SUMMARY_ACCURACY_KEYS})
+    elif sequence.groundtruth is not None:
+        summary.update({"ape_trans_rmse_pct": None, "rpe_trans_rmse": None})
     folder.write_summary(summary)
     if isinstance(error, SemvoError | OSError):
         raise RunFailed(run_dir, error) from error
     if error is not None:
         raise error
-    return summary
+    return RunResult(summary, metrics)
 
 
 def format_summary(summary: dict) -> str:

@@ -155,7 +155,7 @@ def main(argv=None) -> int:
                 }
             )
         if speed_rows:
-            from semvo.bench import machine_description
+            from eval.machine import machine_description
 
             print()
             extra = f"; config: {args.config}" if args.config else ""

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from eval.paired import change_of_means
+from eval.paired import chance_pairs, change_of_means, format_paired_change, format_relative_change
 
 
 def test_change_is_the_ratio_of_means_and_a_constant_factor_has_no_spread() -> None:
@@ -58,3 +58,16 @@ def test_format_change_gives_the_interval_from_two_pairs_on() -> None:
 
     assert format_change([0.8, 1.6], [1.0, 2.0]) == "-20% [-20%, -20%]"
     assert format_change([0.5], [1.0], digits=1) == "-50.0%"
+
+
+def test_relative_change_in_percent_and_n_a_without_a_reference() -> None:
+    assert format_relative_change(1.5, 1.0) == "+50.0%" and format_relative_change(0.5, 1.0) == "-50.0%"
+    assert format_relative_change(None, 1.0) == format_relative_change(1.0, 0) == "n/a"
+
+
+def test_chance_pairs_pair_each_other_seed_with_the_first_on_the_sequences_that_ran_both() -> None:
+    by_seed = {"a": {0: {"ate": 1.0}, 1: {"ate": 2.0}}, "b": {0: {"ate": 3.0}}}
+    [(seed, pairs)] = chance_pairs(by_seed, [0, 1])
+    assert seed == 1 and pairs == {"a": {"first": {"ate": 1.0}, "other": {"ate": 2.0}}}
+    assert format_paired_change(pairs, "other", "ate", "first") == "+100.0%"  # one pair: no interval
+    assert chance_pairs(by_seed, [0]) == []

@@ -1,0 +1,309 @@
+"""Runs over suites: `semvo compare` (with vs without semantics) and `semvo bench` (eval/RESULTS.md).
+
+Both run one loop (`run_suite`) over (sequence, variant, RANSAC seed) and hand the run folders'
+figures to eval/, which writes the reports.
+
+compare: every sequence is run without semantics and with each part of the semantic gate
+(consistency only, class policy only, both), once per RANSAC seed, or existing run folders are
+taken as they are; eval/ computes the metrics; DIR/report.md, DIR/metrics.json and
+DIR/plots/*.png are written.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from eval.compare_report import format_compare_report
+from eval.results_report import format_results
+from eval.suite import averaged_over_seeds, mean_over_sequences, run_figures
+from semvo.config import GATE_PARTS, OdometryConfig, SemanticsMode, make_config, with_semantics
+from semvo.errors import SemvoError
+from semvo.io import Sequence
+from semvo.io.output import OutputError, make_folder
+from semvo.runner import RunResult, evaluate_run, run_and_evaluate
+from semvo.semantics_source import label_reader
+
+NO_GATE = "none"
+"""The variant with the semantic gate off: the reference of every change in the reports."""
+WHOLE_GATE = "both"
+"""The variant with the whole gate (label consistency and class policy)."""
+
+VARIANTS = (NO_GATE, *GATE_PARTS)
+"""`none` (semantic gate off) and every gate variant of GATE_PARTS, in report order."""
+
+WITH_AND_WITHOUT = (NO_GATE, WHOLE_GATE)
+"""The variants that `semvo bench` runs on a sequence without moving agents."""
+
+COMPARE_RANSAC_SEEDS = (0, 1)
+"""`semvo compare` runs every variant with each of these RANSAC seeds by default: the change
+that the seed alone makes to `none` is the yardstick of every other change in the report."""
+
+BENCH_RANSAC_SEEDS = (0, 1)
+"""`semvo bench` runs every configuration with each of these RANSAC seeds. On 18 simulated
+campus-dynamic seeds a change of the RANSAC seed alone moved the mean ATE by 39%
+(eval/STUDIES.md): one run per sequence cannot tell variants apart in ATE."""
+
+
+def variant_config(
+    base: OdometryConfig,
+    variant: str,
+    mode: SemanticsMode,
+    semantics_dir: str | None = None,
+    labels_unfolded: bool = False,
+):
+    """`base` for one variant: `none` turns the gate off, the others use `mode` and their gate
+    parts, with labels from `semantics_dir` (panoramas when `labels_unfolded`) for mode files."""
+    if variant == NO_GATE:
+        return with_semantics(base, SemanticsMode.NONE)
+    return with_semantics(base, mode, variant, semantics_dir, labels_unfolded)
+
+
+def run_folder_name(sequence_name: str, variant: str, ransac_seed: int) -> str:
+    """`NAME-VARIANT` for RANSAC seed 0, `NAME-VARIANT-ransacS` for another seed S."""
+    return f"{sequence_name}-{variant}" + (f"-ransac{ransac_seed}" if ransac_seed else "")
+
+
+@dataclass(frozen=True)
+class SuiteEntry:
+    """One sequence of a suite and the variants to run it with."""
+
+    name: str
+    """Names its run folders, progress bars and report rows."""
+    sequence: Sequence
+    variants: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class SuiteRun:
+    """One finished run of a suite."""
+
+    entry: SuiteEntry
+    variant: str
+    ransac_seed: int
+    run_dir: Path
+    result: RunResult
+
+
+def run_suite(
+    entries: list[SuiteEntry],
+    base: OdometryConfig,
+    ransac_seeds: tuple[int, ...],
+    runs_root: Path,
+    quiet: bool = False,
+    mode: SemanticsMode = SemanticsMode.GT,
+    semantics_dir: str | None = None,
+    labels_unfolded: bool = False,
+) -> Iterator[SuiteRun]:
+    """Run every entry with each of its variants (`variant_config` of `base`, labels from `mode`)
+    and each RANSAC seed, into runs_root/NAME-VARIANT[-ransacS]; yields each run as it ends."""
+    to_run, done = len(ransac_seeds) * sum(len(entry.variants) for entry in entries), 0
+    for entry in entries:
+        for variant in entry.variants:
+            config = variant_config(base, variant, mode, semantics_dir, labels_unfolded)
+            for seed in ransac_seeds:
+                run_dir = runs_root / run_folder_name(entry.name, variant, seed)
+                done += 1
+                result = run_and_evaluate(entry.sequence, dataclasses.replace(config, seed=seed), run_dir,
+                                          quiet=quiet, progress_label=f"[{done}/{to_run}] {entry.name} "
+                                                                      f"{variant} seed {seed}")
+                yield SuiteRun(entry, variant, seed, run_dir, result)
+
+
+def check_ransac_seeds(ransac_seeds: tuple[int, ...]) -> None:
+    """SemvoError unless the RANSAC seeds are distinct and >= 0 (the odometry's `seed`)."""
+    if not ransac_seeds or len(set(ransac_seeds)) != len(ransac_seeds) or min(ransac_seeds) < 0:
+        raise SemvoError(f"--ransac-seeds: need distinct seeds >= 0, got {list(ransac_seeds)}")
+
+
+def compare(
+    inputs: list[Path],
+    out_dir: Path,
+    mode: SemanticsMode = SemanticsMode.GT,
+    preset: str = "default",
+    semantics_dir: str | None = None,
+    quiet: bool = False,
+    ransac_seeds: tuple[int, ...] = COMPARE_RANSAC_SEEDS,
+    labels_unfolded: bool = False,
+) -> dict:
+    """Run (or collect) the variants of every input, each once per RANSAC seed (the odometry's
+    `seed`; collected run folders keep the seed they ran with); write report.md, metrics.json
+    and plots. A sequence's figures are averaged over its seeds. Returns metrics.json's content:
+    {"sequences": {sequence: {variant: figures}}, "mean": {variant: figures}}."""
+    from eval.plots import plot_comparison, plot_speed_profiles
+
+    check_ransac_seeds(ransac_seeds)
+    base = make_config(preset)
+    sequences = [Sequence(Path(p)) for p in inputs if not _is_run_folder(Path(p))]
+    gated = variant_config(base, WHOLE_GATE, mode, semantics_dir, labels_unfolded).semantics
+    for sequence in sequences:  # every input and its labels are checked before hours of runs
+        label_reader(sequence, gated)
+    out_dir = make_folder(out_dir)
+    by_seed: dict[str, dict[str, dict[int, dict]]] = {}  # sequence -> variant -> seed -> figures
+    groundtruths: dict[str, Path | None] = {}
+    for path in map(Path, inputs):
+        if _is_run_folder(path):
+            name, groundtruth, variant, seed, figures = _collected_run(path)
+            groundtruths[name] = groundtruth
+            by_seed.setdefault(name, {}).setdefault(variant, {})[seed] = figures
+        else:
+            sequence = Sequence(path)
+            # Without ground truth (a user's own recording) the report compares smoothness only.
+            groundtruths[sequence.name] = sequence.path / "groundtruth.txt" if sequence.groundtruth else None
+            by_seed.setdefault(sequence.name, {})
+    entries = [SuiteEntry(sequence.name, sequence, VARIANTS) for sequence in sequences]
+    for run in run_suite(entries, base, ransac_seeds, out_dir / "runs", quiet, mode, semantics_dir,
+                         labels_unfolded):
+        figures = _run_figures(run.run_dir, groundtruths[run.entry.name], run.result)
+        by_seed[run.entry.name].setdefault(run.variant, {})[run.ransac_seed] = figures
+    results = {
+        name: {variant: averaged_over_seeds(runs[variant]) for variant in sorted(runs, key=VARIANTS.index)}
+        for name, runs in by_seed.items()
+    }
+    plotted: dict[str, list[str]] = {}  # sequence -> the plots written for it
+    for name, runs in results.items():
+        if NO_GATE not in runs or WHOLE_GATE not in runs:
+            continue
+        estimates = {
+            "without semantics": Path(runs[NO_GATE]["run_dir"]) / "trajectory.txt",
+            "with semantics": Path(runs[WHOLE_GATE]["run_dir"]) / "trajectory.txt",
+        }
+        if groundtruths[name] and groundtruths[name].is_file():
+            plot_comparison(groundtruths[name], estimates, out_dir / "plots", name)
+            plotted[name] = ["topview", "velocity", "error"]
+        else:
+            plot_speed_profiles(estimates, out_dir / "plots", name)
+            plotted[name] = ["speed"]
+    means = mean_over_sequences(results, list(VARIANTS))
+    (out_dir / "metrics.json").write_text(json.dumps({"sequences": results, "mean": means}, indent=2) + "\n")
+    report = format_compare_report(results, means, mode.value, plotted, list(VARIANTS))
+    (out_dir / "report.md").write_text(report)
+    return {"sequences": results, "mean": means}
+
+
+def _is_run_folder(path: Path) -> bool:
+    return (path / "summary.json").is_file() and (path / "trajectory.txt").is_file()
+
+
+def _run_figures(run_dir: Path, groundtruth: Path | None, result: RunResult) -> dict:
+    """The report's figures of a run just made: its own evaluation, where the runner made one
+    (against ground truth), else one without ground truth (smoothness only) made here."""
+    metrics = result.metrics if result.metrics is not None else evaluate_run(run_dir, groundtruth)
+    return run_figures(metrics, result.summary.get("fps"), str(run_dir))
+
+
+def _collected_run(run_dir: Path) -> tuple[str, Path | None, str, int, dict]:
+    """(sequence name, its groundtruth.txt, variant, RANSAC seed, figures) of an existing run folder."""
+    summary = json.loads((run_dir / "summary.json").read_text())
+    sequence_path = Path(summary["sequence"])
+    name = Sequence(sequence_path).name if sequence_path.is_dir() else sequence_path.name
+    groundtruth = sequence_path / "groundtruth.txt"
+    variant, seed = _variant_and_seed_of(run_dir)
+    metrics = evaluate_run(run_dir, groundtruth if groundtruth.is_file() else None)
+    return name, groundtruth, variant, seed, run_figures(metrics, summary.get("fps"), str(run_dir))
+
+
+def _variant_and_seed_of(run_dir: Path) -> tuple[str, int]:
+    """The gate variant and the RANSAC seed a run folder was made with (its config.yaml)."""
+    import yaml
+
+    config = yaml.safe_load((run_dir / "config.yaml").read_text())
+    seed = int(config.get("seed", 0))
+    semantics = config["semantics"]
+    if semantics["mode"] == "none":
+        return NO_GATE, seed
+    parts = (semantics["gate"]["consistency"], semantics["gate"]["class_policy"])
+    return next((name for name, gate_parts in GATE_PARTS.items() if gate_parts == parts), NO_GATE), seed
+
+
+def _suite_sequences(cache: Path, frames: int | None, quiet: bool) -> list[tuple[Path, bool]]:
+    """(sequence folder, has dynamic agents) of the simulator's benchmark suite, rendered once."""
+    from tqdm import tqdm
+
+    from semvo.sim.scenarios import BENCHMARK_SUITE, get_scenario
+    from semvo.sim.simulate import simulate_sequence
+
+    sequences = []
+    for name, seed in BENCHMARK_SUITE:
+        scenario = get_scenario(name)
+        count = frames or scenario.frames
+        folder = cache / f"{name}-{seed}-{count}"
+        if not (folder / "groundtruth.txt").is_file() or len(Sequence(folder)) != count:
+            if folder.exists():
+                import shutil
+
+                shutil.rmtree(folder)
+            simulate_sequence(
+                scenario,
+                folder,
+                count,
+                seed,
+                scenario.resolution,
+                progress=lambda it, n=name: tqdm(it, desc=f"simulate {n}", disable=quiet, leave=False),
+            )
+        sequences.append((folder, name != "campus-static"))
+    return sequences
+
+
+def _real_sequences(shared_data: Path, cache: Path) -> list[Path]:
+    """The KITTI excerpt and the real-texture cylinder as sequences (converted once into `cache`),
+    when `shared_data` holds them; neither has moving agents or labels."""
+    if not (shared_data / "kitti_excerpt" / "seq1").is_dir():
+        return []
+    from semvo.io.kitti import kitti_to_sequence
+
+    kitti = kitti_to_sequence(shared_data / "kitti_excerpt" / "seq1", cache / "kitti-seq1")
+    cylinder = cache / "cylinder-1027U_0"
+    if not (cylinder / "groundtruth.txt").is_file():
+        from semvo.sim.cylinder import write_cylinder_sequence
+
+        write_cylinder_sequence(
+            shared_data / "pass_panoramas" / "1027U_0.png",
+            shared_data / "pal_calib" / "lfvio_pal_mindvision.yaml",
+            cylinder,
+            frames=300,
+        )
+    return [kitti, cylinder]
+
+
+def bench(
+    results_path: Path,
+    cache: Path,
+    frames: int | None = None,
+    shared_data: Path | None = None,
+    quiet: bool = False,
+    ransac_seeds: tuple[int, ...] = BENCH_RANSAC_SEEDS,
+) -> str:
+    """Run the benchmark suite (simulated, KITTI excerpt, real-texture cylinder when shared data
+    is there) with and without semantics, every run once per RANSAC seed (the odometry's
+    `seed`); write `results_path` (markdown) and return it."""
+    check_ransac_seeds(ransac_seeds)
+    if frames is not None and frames < 1:
+        raise SemvoError(f"--frames must be at least 1, got {frames}")
+    # Before the hours of running, not after: where the results go must be writable.
+    results_path = Path(results_path)
+    make_folder(results_path.parent)
+    if results_path.is_dir():
+        raise OutputError(f"{results_path}: is a folder; the results need a file name (e.g. RESULTS.md)")
+    cache = make_folder(cache)
+    runs_root = cache / "runs"
+    # Moving agents: every gate part; labels without them: with and without; no labels: without.
+    simulated = _suite_sequences(cache, frames, quiet)
+    real = _real_sequences(shared_data, cache) if shared_data is not None else []
+    dynamic = {folder.name for folder, moving in simulated if moving}
+    entries = [SuiteEntry(folder.name, Sequence(folder), VARIANTS if moving else WITH_AND_WITHOUT)
+               for folder, moving in simulated]
+    entries += [SuiteEntry(folder.name, Sequence(folder), (NO_GATE,)) for folder in real]
+    rows = [{**run.result.summary, "sequence": run.entry.name, "variant": run.variant,
+             "dynamic": run.entry.name in dynamic, "ransac_seed": run.ransac_seed}
+            for run in run_suite(entries, make_config(), ransac_seeds, runs_root, quiet)]
+    text = format_results(rows, list(VARIANTS))
+    try:
+        results_path.write_text(text)
+    except OSError as exc:
+        raise OutputError(f"{results_path}: cannot write the results ({exc.strerror}); every run's "
+                          f"summary.json is kept under {runs_root}") from exc
+    return text
