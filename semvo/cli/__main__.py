@@ -1,0 +1,7 @@
+"""`python -m semvo.cli`: the `semvo` command."""
+
+import sys
+
+from semvo.cli import main
+
+sys.exit(main())

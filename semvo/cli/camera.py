@@ -1,0 +1,126 @@
+"""`semvo calib`, `semvo unfold`, `semvo fold`: a camera's calibration, and images mapped
+between the annulus and the panorama."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from semvo.cli.common import Commands
+from semvo.errors import SemvoError
+
+
+def add_commands(commands: Commands) -> None:
+    """Add `calib`, `unfold` and `fold`."""
+    calib_parser = commands.add(
+        "calib",
+        "describe a calibration and convert it to semvo's calib.yaml",
+        "semvo calib calib_results.txt --to calib.yaml",
+        calib,
+    )
+    calib_parser.add_argument(
+        "calibration", type=Path, help="calib.yaml, OCamCalib calib_results.txt, camodocal or Kimera YAML"
+    )
+    calib_parser.add_argument("--to", type=Path, metavar="CALIB_YAML", help="write it as calib.yaml here")
+
+    unfold_parser = commands.add(
+        "unfold",
+        "unfold an annular image into a panorama (360 deg wide, sky up)",
+        "semvo unfold frame.png --calib calib.yaml -o panorama.png --width 2048",
+        unfold,
+    )
+    _add_remap_arguments(unfold_parser, "IMAGE", "annular camera image")
+    unfold_parser.add_argument("--width", type=int, default=2048, help="panorama width, px (default 2048)")
+    unfold_parser.add_argument(
+        "--height", type=int, help="panorama height, px (default: square angular pixels)"
+    )
+
+    fold_parser = commands.add(
+        "fold",
+        "fold a panorama back onto the annular image (inverse of unfold)",
+        "semvo fold panorama.png --calib calib.yaml -o annular.png",
+        fold,
+    )
+    _add_remap_arguments(fold_parser, "PANORAMA", "panorama image; its size sets the mapping")
+
+
+def _add_remap_arguments(parser: argparse.ArgumentParser, metavar: str, what: str) -> None:
+    parser.add_argument("input", type=Path, metavar=metavar, help=what)
+    parser.add_argument("--calib", type=Path, required=True, help="camera calibration file")
+    parser.add_argument("-o", "--output", type=Path, required=True, help="output PNG")
+    parser.add_argument(
+        "--labels",
+        action="store_true",
+        help="the input is a label map: nearest neighbour, 255 where nothing maps",
+    )
+    parser.add_argument(
+        "--band",
+        type=float,
+        nargs=2,
+        metavar=("MIN_DEG", "MAX_DEG"),
+        help="angles from the optical axis the panorama covers (default: the calibration's valid band)",
+    )
+
+
+def calib(args: argparse.Namespace, quiet: bool = False) -> int:
+    from semvo.camera import load_calibration, save_calibration
+
+    camera = load_calibration(args.calibration)
+    print(camera.describe())
+    if args.to is not None:
+        save_calibration(camera, args.to)
+        print(f"wrote {args.to}")
+    return 0
+
+
+def _panorama(args: argparse.Namespace, camera, width: int, height: int | None):
+    """The Panorama of `camera` at `width` x `height` px over `--band` (or the valid band)."""
+    from semvo.camera import Panorama
+
+    try:
+        return Panorama.for_camera(camera, width, height, tuple(args.band) if args.band else None)
+    except ValueError as exc:
+        raise SemvoError(f"{args.calib}: {exc}") from exc
+
+
+def _read_input(args: argparse.Namespace):
+    from semvo.io import read_image, read_labels
+
+    return read_labels(args.input) if args.labels else read_image(args.input)
+
+
+def _write_output(args: argparse.Namespace, image) -> None:
+    from semvo.io import write_image, write_labels
+    from semvo.io.output import make_folder
+
+    make_folder(args.output.parent)
+    (write_labels if args.labels else write_image)(args.output, image)
+    print(f"wrote {args.output} ({image.shape[1]}x{image.shape[0]})")
+
+
+def unfold(args: argparse.Namespace, quiet: bool = False) -> int:
+    from semvo.camera import load_calibration
+
+    camera = load_calibration(args.calib)
+    image = _read_input(args)
+    if image.shape[:2] != (camera.height, camera.width):
+        raise SemvoError(
+            f"{args.input}: image is {image.shape[1]}x{image.shape[0]}, the calibration "
+            f"{args.calib} says {camera.width}x{camera.height}"
+        )
+    panorama = _panorama(args, camera, args.width, args.height)
+    _write_output(args, panorama.unfold_labels(image) if args.labels else panorama.unfold(image))
+    return 0
+
+
+def fold(args: argparse.Namespace, quiet: bool = False) -> int:
+    from semvo.camera import load_calibration
+
+    camera = load_calibration(args.calib)
+    image = _read_input(args)
+    height, width = image.shape[:2]
+    if width < 16 or height < 4:
+        raise SemvoError(f"{args.input}: a {width}x{height} panorama is too small to fold")
+    panorama = _panorama(args, camera, width, height)
+    _write_output(args, panorama.fold_labels(image) if args.labels else panorama.fold(image))
+    return 0

@@ -1,0 +1,225 @@
+"""`semvo run`, `semvo view`, `semvo compare`, `semvo bench`: the odometry over a sequence, its
+recording in the viewer, and the suites of runs with and without semantics."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from semvo.cli.common import Commands, add_ransac_seeds
+from semvo.errors import SemvoError
+
+LABELS_UNFOLDED_HELP = (
+    "the --semantics-dir PNGs are panoramas (unfolded in semvo's convention, e.g. a "
+    "segmentation network's output on `semvo unfold` images): folded back onto the annular image"
+)
+
+
+def add_commands(commands: Commands) -> None:
+    """Add `run`, `view`, `compare` and `bench`."""
+    _add_run(commands)
+    view_parser = commands.add(
+        "view",
+        "open a run's rerun recording (RUN_DIR/run.rrd) or an .rrd file in the viewer",
+        "semvo view runs/sample",
+        view,
+    )
+    view_parser.add_argument("path", type=Path, metavar="RUN_DIR|FILE.rrd")
+    _add_compare(commands)
+    _add_bench(commands)
+
+
+def _add_run(commands: Commands) -> None:
+    parser = commands.add(
+        "run",
+        "estimate the camera trajectory of a sequence (the odometry)",
+        "semvo run sequences/sample --semantics gt --out runs/sample-gt",
+        run,
+    )
+    parser.add_argument("sequence", type=Path, help="sequence folder (see sequences/README.md)")
+    parser.add_argument(
+        "--semantics",
+        choices=["auto", "none", "gt", "files", "swaftnet"],
+        default="auto",
+        help="label source for the semantic gate: gt = the sequence's semantics/, files = "
+        "--semantics-dir, none = gate off (the very same pipeline otherwise); "
+        "auto (default): gt when the sequence has semantics/, else none",
+    )
+    parser.add_argument(
+        "--semantics-dir", type=Path, help="label PNGs named like the images (--semantics files)"
+    )
+    parser.add_argument("--labels-unfolded", action="store_true", help=LABELS_UNFOLDED_HELP)
+    parser.add_argument(
+        "--gate",
+        choices=["both", "consistency", "policy"],
+        default="both",
+        help="which part of the semantic gate to use: label consistency across frames, "
+        "the class policy (drop dynamic classes and sky), or both (default)",
+    )
+    parser.add_argument(
+        "--out", type=Path, metavar="RUN_DIR", help="run folder (default: runs/<sequence>-<date>-<time>)"
+    )
+    parser.add_argument(
+        "--config",
+        type=Path,
+        help="YAML file of configuration overrides (see config.yaml of any run for every key)",
+    )
+    parser.add_argument(
+        "--preset", default="default", help="named configuration preset: default, fast, accurate"
+    )
+    parser.add_argument("--max-frames", type=int, help="stop after this many frames")
+    parser.add_argument("--rerun", action="store_true", help="watch the run live in the rerun viewer")
+    parser.add_argument(
+        "--rerun-save",
+        nargs="?",
+        const="",
+        metavar="FILE.rrd",
+        help="save a rerun recording (default file: RUN_DIR/run.rrd); `semvo view` opens it",
+    )
+    parser.add_argument(
+        "--rerun-every",
+        type=int,
+        default=5,
+        metavar="K",
+        help="log images, features and landmarks every K-th frame (default 5)",
+    )
+
+
+def _add_compare(commands: Commands) -> None:
+    parser = commands.add(
+        "compare",
+        "run with and without semantics (and each gate part) and compare accuracy (smoothness "
+        "without ground truth)",
+        "semvo compare sequences/sample --out runs/compare\n"
+        "  semvo compare runs/my_recording --semantics files --semantics-dir labels/ --out runs/mine",
+        compare,
+    )
+    parser.add_argument(
+        "inputs",
+        type=Path,
+        nargs="+",
+        metavar="SEQUENCE_OR_RUN",
+        help="sequence folders to run, or existing run folders to collect",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        metavar="DIR",
+        help="writes DIR/report.md, DIR/metrics.json, DIR/plots/*.png (and DIR/runs/)",
+    )
+    parser.add_argument(
+        "--semantics",
+        choices=["gt", "files", "swaftnet"],
+        default="gt",
+        help="label source of the runs with semantics (default gt)",
+    )
+    parser.add_argument("--semantics-dir", type=Path, help="label PNGs for --semantics files")
+    parser.add_argument("--labels-unfolded", action="store_true", help=LABELS_UNFOLDED_HELP)
+    parser.add_argument("--preset", default="default", help="configuration preset of every run")
+    add_ransac_seeds(
+        parser,
+        "run every variant once per RANSAC seed and average; with 2 or more the report shows "
+        "what the seed alone changes, the yardstick for every other change (default: 0 1)",
+    )
+
+
+def _add_bench(commands: Commands) -> None:
+    parser = commands.add(
+        "bench",
+        "run the benchmark suite with and without semantics; write eval/RESULTS.md",
+        "semvo bench --frames 300",
+        bench,
+    )
+    parser.add_argument("--frames", type=int, help="frames per simulated sequence (default: each scenario's)")
+    parser.add_argument(
+        "--cache",
+        type=Path,
+        default=Path("runs/bench"),
+        help="where simulated sequences and runs are kept (default runs/bench)",
+    )
+    parser.add_argument(
+        "--results", type=Path, default=Path("eval/RESULTS.md"), help="markdown file to write"
+    )
+    add_ransac_seeds(
+        parser,
+        "run every configuration once per RANSAC seed; the means average them per sequence "
+        "and 2 or more also show the change chance alone makes (default: 0 1)",
+    )
+    parser.add_argument(
+        "--shared-data",
+        type=Path,
+        default=Path("../shared/data"),
+        help="real data (KITTI excerpt, PAL calibration, PASS panoramas), used when present",
+    )
+
+
+def run(args: argparse.Namespace, quiet: bool = False) -> int:
+    from semvo.config import make_config, with_semantics
+    from semvo.config_io import load_overrides
+    from semvo.io import Sequence
+    from semvo.runner import default_run_dir, format_summary, run_sequence
+
+    sequence = Sequence(args.sequence)
+    overrides = load_overrides(args.config) if args.config else {}
+    config = make_config(args.preset, overrides, str(args.config or "config"))
+    mode = args.semantics
+    if mode == "auto":
+        mode = "gt" if sequence.has_semantics else "none"
+    semantics_dir = str(args.semantics_dir) if args.semantics_dir else None
+    config = with_semantics(config, mode, args.gate, semantics_dir, True if args.labels_unfolded else None)
+    if args.max_frames is not None and args.max_frames < 1:
+        raise SemvoError(f"--max-frames must be at least 1, got {args.max_frames}")
+    run_dir = args.out or default_run_dir(sequence)
+    viewer = None
+    if args.rerun or args.rerun_save is not None:
+        from semvo.runner import RerunOptions
+
+        if args.rerun_every < 1:
+            raise SemvoError(f"--rerun-every must be >= 1, got {args.rerun_every}")
+        save_path = None
+        if args.rerun_save is not None:
+            save_path = Path(args.rerun_save) if args.rerun_save else run_dir / "run.rrd"
+        viewer = RerunOptions(spawn=args.rerun, save_path=save_path, every=args.rerun_every)
+    summary = run_sequence(sequence, config, run_dir, quiet=quiet, max_frames=args.max_frames, viewer=viewer)
+    print(f"{sequence.name}: semantics {mode} -> {run_dir}")
+    print(format_summary(summary))
+    return 0
+
+
+def compare(args: argparse.Namespace, quiet: bool = False) -> int:
+    from semvo.config import SemanticsMode
+    from semvo.suites import compare as run_compare
+
+    run_compare(
+        args.inputs,
+        args.out,
+        SemanticsMode(args.semantics),
+        args.preset,
+        str(args.semantics_dir) if args.semantics_dir else None,
+        quiet=quiet,
+        ransac_seeds=tuple(args.ransac_seeds),
+        labels_unfolded=args.labels_unfolded,
+    )
+    plots = f" and {args.out / 'plots'}/" if (args.out / "plots").is_dir() else ""
+    print(f"wrote {args.out / 'report.md'}, {args.out / 'metrics.json'}{plots}")
+    print((args.out / "report.md").read_text())
+    return 0
+
+
+def bench(args: argparse.Namespace, quiet: bool = False) -> int:
+    from semvo.suites import bench as run_bench
+
+    shared = args.shared_data if args.shared_data.is_dir() else None
+    text = run_bench(args.results, args.cache, args.frames, shared, quiet=quiet,
+                     ransac_seeds=tuple(args.ransac_seeds))
+    print(text)
+    print(f"wrote {args.results}")
+    return 0
+
+
+def view(args: argparse.Namespace, quiet: bool = False) -> int:
+    from semvo.viz import view as open_viewer
+
+    open_viewer(args.path)
+    return 0
