@@ -246,22 +246,3 @@ def run_and_evaluate(
         raise error
     return RunResult(summary, metrics)
 
-
-def format_summary(summary: dict) -> str:
-    def show(value):
-        if isinstance(value, float):
-            return f"{value:.4g}"
-        return "n/a" if value is None else str(value)
-
-    keys = [
-        "frames",
-        "tracked_fraction",
-        "keyframes",
-        "segments",
-        "fps",
-        "semantics",
-        "ape_trans_rmse_pct",
-        "rpe_trans_rmse",
-        "velocity_err_std",
-    ]
-    return "\n".join(f"  {key:<20} {show(summary.get(key))}" for key in keys if key in summary)

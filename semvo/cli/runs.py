@@ -158,7 +158,7 @@ def run(args: argparse.Namespace, quiet: bool = False) -> int:
     from semvo.config import make_config, with_semantics
     from semvo.config_io import load_overrides
     from semvo.io import Sequence
-    from semvo.runner import default_run_dir, format_summary, run_sequence
+    from semvo.runner import default_run_dir, run_sequence
 
     sequence = Sequence(args.sequence)
     overrides = load_overrides(args.config) if args.config else {}
@@ -183,8 +183,30 @@ def run(args: argparse.Namespace, quiet: bool = False) -> int:
         viewer = RerunOptions(spawn=args.rerun, save_path=save_path, every=args.rerun_every)
     summary = run_sequence(sequence, config, run_dir, quiet=quiet, max_frames=args.max_frames, viewer=viewer)
     print(f"{sequence.name}: semantics {mode} -> {run_dir}")
-    print(format_summary(summary))
+    print(_format_summary(summary))
     return 0
+
+
+def _format_summary(summary: dict) -> str:
+    """The figures of summary.json that `semvo run` prints, one `  key value` line each."""
+
+    def show(value):
+        if isinstance(value, float):
+            return f"{value:.4g}"
+        return "n/a" if value is None else str(value)
+
+    keys = [
+        "frames",
+        "tracked_fraction",
+        "keyframes",
+        "segments",
+        "fps",
+        "semantics",
+        "ape_trans_rmse_pct",
+        "rpe_trans_rmse",
+        "velocity_err_std",
+    ]
+    return "\n".join(f"  {key:<20} {show(summary.get(key))}" for key in keys if key in summary)
 
 
 def compare(args: argparse.Namespace, quiet: bool = False) -> int:

@@ -191,3 +191,17 @@ def test_a_failing_last_adjustment_still_writes_the_poses(sequence, tmp_path, mo
     assert summary["status"] == "crashed" and "the solver broke" in summary["error"]
     kept = read_tum(tmp_path / "run" / "trajectory.txt")
     assert len(kept) == len(read_tum(tmp_path / "ok" / "trajectory.txt"))
+
+
+def test_the_evaluation_behind_the_summary_is_kept(sequence, tmp_path):
+    """run_and_evaluate keeps the whole evaluation that the summary's accuracy figures come
+    from, so that a suite's report need not evaluate the run again."""
+    from semvo.config import make_config
+    from semvo.io import Sequence
+    from semvo.runner import evaluate_run, run_and_evaluate
+
+    result = run_and_evaluate(Sequence(sequence), make_config(), tmp_path / "run", quiet=True)
+    assert result.metrics == evaluate_run(tmp_path / "run", sequence / "groundtruth.txt")
+    assert result.summary == json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert result.summary["ape_trans_rmse_pct"] == result.metrics["ape_trans_rmse_pct"]
+    assert "jerk_rms" in result.metrics and "jerk_rms" not in result.summary
