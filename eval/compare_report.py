@@ -5,15 +5,11 @@ mean and its paired intervals. Works on the figures of ``eval.suite``."""
 from __future__ import annotations
 
 from eval.paired import chance_pairs, format_paired_change, format_relative_change
+from eval.report import format_cell
 from eval.suite import NO_GT_PAIRED_METRICS, NO_GT_REPORT_METRICS, PAIRED_METRICS, REPORT_METRICS
 
 
-def format_cell(value, fmt: str) -> str:
-    """`value` in format `fmt` (e.g. "{:.3f}"); n/a for None."""
-    return "n/a" if value is None else fmt.format(value)
-
-
-def has_groundtruth(runs: dict[str, dict]) -> bool:
+def _has_groundtruth(runs: dict[str, dict]) -> bool:
     """Whether the runs (of one sequence, or means) were measured against ground truth."""
     return any(metrics.get("ape_trans_rmse_pct") is not None for metrics in runs.values())
 
@@ -39,13 +35,13 @@ def format_compare_report(
         "consistency across frames only), `policy` (class policy only: dynamic classes and sky dropped), "
         "`both`.",
     ]
-    if any(has_groundtruth(runs) for runs in results.values()):
+    if any(_has_groundtruth(runs) for runs in results.values()):
         lines.append(
             "Accuracy: Sim3-aligned ATE RMSE (% of the ground-truth path length); velocity error std = "
             "std over time of |v_est - v_gt| after the alignment; velocity std per axis as in the DS-PASS "
             "paper."
         )
-    if not all(has_groundtruth(runs) for runs in results.values()):
+    if not all(_has_groundtruth(runs) for runs in results.values()):
         lines.append(
             "Without ground truth (a recording of your own) only smoothness is compared: the spread of "
             "the speed and of the velocity per axis and the jerk, each divided by the run's mean speed "
@@ -77,7 +73,7 @@ def format_compare_report(
 
 def _table(runs: dict[str, dict], reference: str) -> list[str]:
     """Rows of each variant's figures, each one's change against `reference`, and the chance rows."""
-    columns = REPORT_METRICS if has_groundtruth(runs) else NO_GT_REPORT_METRICS
+    columns = REPORT_METRICS if _has_groundtruth(runs) else NO_GT_REPORT_METRICS
     lines = [
         "| variant | " + " | ".join(label for _, label, _ in columns) + " |",
         "|---" * (len(columns) + 1) + "|",
@@ -115,7 +111,7 @@ def _paired_table(results: dict[str, dict[str, dict]], variants: list[str]) -> l
     with its 90% paired bootstrap interval: how far the mean's change can be trusted. Over the
     sequences with ground truth by accuracy; when none has it, by smoothness."""
     reference = variants[0]
-    with_groundtruth = {name: runs for name, runs in results.items() if has_groundtruth(runs)}
+    with_groundtruth = {name: runs for name, runs in results.items() if _has_groundtruth(runs)}
     if with_groundtruth:
         results, columns = with_groundtruth, PAIRED_METRICS
     else:

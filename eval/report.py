@@ -1,4 +1,5 @@
-"""Show a metrics dict (from ``eval.metrics.evaluate``) as a plain-text table, and save it as JSON."""
+"""Show a metrics dict (from ``eval.metrics.evaluate``) as a plain-text table, and save it as JSON;
+the cells of the markdown reports (eval.compare_report, eval.results_report)."""
 
 import json
 from pathlib import Path
@@ -40,6 +41,11 @@ def format_value(value: object) -> str:
     if isinstance(value, list):
         return "[" + ", ".join(format_value(item) for item in value) + "]"
     return str(value)
+
+
+def format_cell(value: object, fmt: str) -> str:
+    """A markdown table cell: `value` in format `fmt` (e.g. "{:.3f}"), n/a for None."""
+    return "n/a" if value is None else fmt.format(value)
 
 
 def format_table(metrics: dict) -> str:

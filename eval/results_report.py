@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from eval.compare_report import format_cell
 from eval.machine import git_commit, machine_description, today
 from eval.paired import chance_pairs, format_paired_change
+from eval.report import format_cell
 from eval.suite import PAIRED_METRICS, averaged_over_seeds
 
 MIN_TRACKED_FRACTION = 0.95

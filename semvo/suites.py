@@ -113,7 +113,7 @@ def run_suite(
                 yield SuiteRun(entry, variant, seed, run_dir, result)
 
 
-def check_ransac_seeds(ransac_seeds: tuple[int, ...]) -> None:
+def _check_ransac_seeds(ransac_seeds: tuple[int, ...]) -> None:
     """SemvoError unless the RANSAC seeds are distinct and >= 0 (the odometry's `seed`)."""
     if not ransac_seeds or len(set(ransac_seeds)) != len(ransac_seeds) or min(ransac_seeds) < 0:
         raise SemvoError(f"--ransac-seeds: need distinct seeds >= 0, got {list(ransac_seeds)}")
@@ -135,7 +135,7 @@ def compare(
     {"sequences": {sequence: {variant: figures}}, "mean": {variant: figures}}."""
     from eval.plots import plot_comparison, plot_speed_profiles
 
-    check_ransac_seeds(ransac_seeds)
+    _check_ransac_seeds(ransac_seeds)
     base = make_config(preset)
     sequences = [Sequence(Path(p)) for p in inputs if not _is_run_folder(Path(p))]
     gated = variant_config(base, WHOLE_GATE, mode, semantics_dir, labels_unfolded).semantics
@@ -280,7 +280,7 @@ def bench(
     """Run the benchmark suite (simulated, KITTI excerpt, real-texture cylinder when shared data
     is there) with and without semantics, every run once per RANSAC seed (the odometry's
     `seed`); write `results_path` (markdown) and return it."""
-    check_ransac_seeds(ransac_seeds)
+    _check_ransac_seeds(ransac_seeds)
     if frames is not None and frames < 1:
         raise SemvoError(f"--frames must be at least 1, got {frames}")
     # Before the hours of running, not after: where the results go must be writable.
