@@ -164,7 +164,7 @@ def _chordal_errors_sq(T_cam_world: np.ndarray, products: tuple[np.ndarray, ...]
     return 2.0 - 2.0 * along / np.sqrt(np.maximum(distance_sq, 1e-300))
 
 
-def _tangent_residuals(
+def tangent_residuals(
     state: tuple[np.ndarray, np.ndarray], bearings: np.ndarray, basis: np.ndarray, points_world: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Tangent-plane residuals ``[N, 2]`` of ``normalize(R X + t)`` at each bearing, Jacobian ``[N, 2, 6]``.
@@ -189,7 +189,9 @@ def _tangent_residuals(
     return residuals, jacobian
 
 
-def _retract_pose(state: tuple[np.ndarray, np.ndarray], step: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def retract_pose(state: tuple[np.ndarray, np.ndarray], step: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pose state (R_cam_world [3, 3], t [3]) moved by the tangent step ``(w, v)`` [6] of
+    `tangent_residuals`."""
     rotation = so3_exp(step[:3])
     return rotation @ state[0], rotation @ state[1] + step[3:]
 
@@ -217,8 +219,8 @@ def _refine(
     """:func:`refine_absolute_pose` on validated input, in and out as ``T_cam_world [4, 4]``."""
     basis = tangent_basis(bearings)
     R, t = robust_least_squares(
-        lambda state: _tangent_residuals(state, bearings, basis, points),
-        _retract_pose,
+        lambda state: tangent_residuals(state, bearings, basis, points),
+        retract_pose,
         (T_cam_world[:3, :3], T_cam_world[:3, 3]),
         huber_delta=np.sin(np.radians(knee_deg)),
         max_iterations=max_iterations,

@@ -209,11 +209,12 @@ def pose_from_essential(
     return R, t, np.all(_depths(R, t, b1_rows, b2_rows) > 0.0, axis=0)
 
 
-_RelativeState = tuple[np.ndarray, np.ndarray, np.ndarray]  # R, unit t, tangent_basis(t) [2, 3]
+RelativeState = tuple[np.ndarray, np.ndarray, np.ndarray]
+"""The refined relative pose: R [3, 3], unit t [3] and tangent_basis(t) [2, 3]."""
 
 
-def _epipolar_residuals(
-    state: _RelativeState, b1_rows: np.ndarray, b2_rows: np.ndarray
+def epipolar_residuals(
+    state: RelativeState, b1_rows: np.ndarray, b2_rows: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Sines bearing-to-epipolar-plane in both images ``[N, 2]`` and their Jacobian ``[N, 2, 5]``.
 
@@ -236,7 +237,7 @@ def _epipolar_residuals(
     return np.stack([r2, r1], axis=1), np.stack([jacobian2.T, jacobian1.T], axis=1)
 
 
-def _retract_relative(state: _RelativeState, step: np.ndarray) -> _RelativeState:
+def retract_relative(state: RelativeState, step: np.ndarray) -> RelativeState:
     R, t, basis = state
     t = t + step[3:] @ basis
     t /= np.linalg.norm(t)
@@ -270,8 +271,8 @@ def _refine(
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`refine_relative_pose` on bearings given as rows ``[3, N]``."""
     R, t, _ = robust_least_squares(
-        lambda state: _epipolar_residuals(state, b1_rows, b2_rows),
-        _retract_relative,
+        lambda state: epipolar_residuals(state, b1_rows, b2_rows),
+        retract_relative,
         (R, t, tangent_basis(t)),
         huber_delta=np.sin(np.radians(knee_deg)),
         max_iterations=max_iterations,

@@ -8,28 +8,47 @@ import pytest
 
 from semvo.classes import ClassTable
 from semvo.errors import SemvoError
-from semvo.semantics_source import _warning_of_unknown_ids
 
 
-def test_ids_outside_the_class_table_are_warned_about_once(caplog):
+def _gt_labels(tmp_path, maps: list[np.ndarray]):
+    """The label reader of `--semantics gt` over a tiny sequence whose label maps are `maps`."""
+    from sequence_factory import make_sequence
+
+    from semvo.config import SemanticsConfig, SemanticsMode
+    from semvo.io import Sequence, write_labels
+    from semvo.semantics_source import label_reader
+
+    root = make_sequence(tmp_path / "seq", frames=len(maps))
+    for index, labels in enumerate(maps):
+        write_labels(root / "semantics" / f"{index:06d}.png", labels)
+    sequence = Sequence(root)
+    return label_reader(sequence, SemanticsConfig(mode=SemanticsMode.GT)), sequence
+
+
+def test_ids_outside_the_class_table_are_warned_about_once(tmp_path, caplog):
+    from sequence_factory import HEIGHT, WIDTH
+
     classes = ClassTable.load()
-    person = classes["person"].id
-    maps = [np.full((4, 6), person, np.uint8) for _ in range(3)]
+    maps = [np.full((HEIGHT, WIDTH), classes["person"].id, np.uint8) for _ in range(3)]
     maps[0][0, :3] = [200, 240, 255]  # two ids of no class, and unknown
-    read = _warning_of_unknown_ids(lambda index: maps[index], classes, Path("labels"))
+    read, sequence = _gt_labels(tmp_path, maps)
     with caplog.at_level(logging.WARNING):
         for index in range(3):
-            assert read(index) is maps[index]  # the labels themselves pass unchanged
+            assert np.array_equal(read(index), maps[index])  # the labels themselves pass unchanged
     warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
-    assert warnings == [f"labels: label ids 200, 240 (frame 0) are not in the class table "
-                        f"({classes.source}); they count as unknown"]
+    assert warnings == [f"{sequence.path / 'semantics'}: label ids 200, 240 (frame 0) are not in the class "
+                        f"table ({sequence.classes.source}); they count as unknown"]
 
 
-def test_labels_of_the_table_give_no_warning(caplog):
+def test_labels_of_the_table_give_no_warning(tmp_path, caplog):
+    from sequence_factory import HEIGHT, WIDTH
+
     classes = ClassTable.load()
-    labels = np.array([[c.id for c in classes] + [255]], np.uint8)
+    labels = np.full((HEIGHT, WIDTH), 255, np.uint8)
+    labels[0, : len(classes)] = [c.id for c in classes]
+    read, _ = _gt_labels(tmp_path, [labels])
     with caplog.at_level(logging.WARNING):
-        _warning_of_unknown_ids(lambda index: labels, classes, Path("labels"))(0)
+        read(0)
     assert not caplog.records
 
 

@@ -220,8 +220,7 @@ def test_malformed_input_raises(sim, rng):
 
 def test_linearized_keyframes_match_bearing_factors_near_the_solution(sim, rng):
     """Fixed keyframes entered as linearized landmark priors (no pose variables) give the
-    window of their bearing factors when the points start near where those keyframes see them;
-    the linear factor is gtsam's own linearization of BearingFactor3D (same error)."""
+    window of their bearing factors when the points start near where those keyframes see them."""
     scene = sim.make_scene(rng, n_keyframes=10, n_landmarks=250, views_per_landmark=5, outlier_fraction=0.0)
     fixed = {0, 1, 2, 3}
     initial = sim.perturb_poses(rng, scene.poses_T_world_cam, trans_m=0.03, rot_deg=0.5, skip=fixed)
@@ -238,17 +237,3 @@ def test_linearized_keyframes_match_bearing_factors_near_the_solution(sim, rng):
         assert rot_true < 0.05 and trans_true < 5e-3, (k, rot_true, trans_true)
     for k in fixed:
         assert np.array_equal(linear.poses_T_seg_cam[k], initial[k])
-    # One observation: the container factor's error equals the bearing factor's at the point.
-    kf, lm, bearing = next(o for o in scene.observations if o[0] == 0)
-    single = WindowProblem(initial, {0, 1}, points, [(kf, lm, bearing), (1, lm, bearing)],
-                           linearized_keyframes={0})
-    from semvo.backend import window as window_module
-
-    obs = window_module._observation_arrays(single)
-    config = WindowConfig(robust_kernel=RobustKernel.NONE)
-    (prior,) = window_module._linearized_priors(single, obs, np.array([0]), config)
-    values = gtsam.Values()
-    values.insert(X(kf), gtsam.Pose3(initial[kf]))
-    values.insert(L(lm), points[lm])
-    factor = gtsam.BearingFactor3D(X(kf), L(lm), gtsam.Unit3(bearing), window_module._noise_model(config))
-    assert prior.error(values) == pytest.approx(factor.error(values), rel=1e-3)

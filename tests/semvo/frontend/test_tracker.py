@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from semvo.frontend import DetectorConfig, FeatureTracker, TrackerConfig
+from semvo.frontend import DetectorConfig, FeatureTracker, TrackerConfig, erode_mask
 from semvo.frontend.tracker import ImageRotation, pyramid_levels_for, sample_patches
 
 DETECTOR = DetectorConfig(max_features=150, min_distance_px=6)
@@ -105,7 +105,7 @@ def test_smoothed_appearance_check_keeps_corners_on_fine_texture(pal_camera, sce
 def test_tracks_leaving_the_valid_mask_are_dropped(pal_camera, scenes):
     tracker, first, tracks, _ = two_frames(pal_camera, scenes, shift=(9.0, 0.0))
     cols, rows = np.rint(tracks.pixels).astype(int).T
-    assert np.all(tracker._track_mask[rows, cols])
+    assert np.all(erode_mask(pal_camera.valid_mask(), CONFIG.mask_margin_px)[rows, cols] > 0)
     gone = first.pixels[~np.isin(first.ids, tracks.ids)]
     # Mostly tracks pushed out through the right-hand edges of the annulus.
     assert len(gone) >= 5

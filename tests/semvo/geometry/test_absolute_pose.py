@@ -12,7 +12,7 @@ from semvo.geometry import (
     rotation_angle_deg,
     so3_exp,
 )
-from semvo.geometry.absolute_pose import _retract_pose, _tangent_residuals
+from semvo.geometry.absolute_pose import retract_pose, tangent_residuals
 from semvo.geometry.sphere import tangent_basis
 
 
@@ -92,14 +92,14 @@ def test_refinement_jacobian_matches_finite_differences(synthetic):
     points = rng.normal(scale=5.0, size=(15, 3))
     state = (synthetic.random_rotation(rng), rng.normal(size=3))
     basis = tangent_basis(bearings)
-    _, jacobian = _tangent_residuals(state, bearings, basis, points)
+    _, jacobian = tangent_residuals(state, bearings, basis, points)
     numeric = np.zeros_like(jacobian)
     step = 1e-7
     for k in range(6):
         delta = np.zeros(6)
         delta[k] = step
-        plus = _tangent_residuals(_retract_pose(state, delta), bearings, basis, points)[0]
-        minus = _tangent_residuals(_retract_pose(state, -delta), bearings, basis, points)[0]
+        plus = tangent_residuals(retract_pose(state, delta), bearings, basis, points)[0]
+        minus = tangent_residuals(retract_pose(state, -delta), bearings, basis, points)[0]
         numeric[..., k] = (plus - minus) / (2 * step)
     np.testing.assert_allclose(jacobian, numeric, atol=1e-7)
 

@@ -15,7 +15,7 @@ from semvo.geometry import (
     so3_exp,
     tangent_basis,
 )
-from semvo.geometry.essential import _epipolar_residuals, _retract_relative
+from semvo.geometry.essential import epipolar_residuals, retract_relative
 
 
 def _distance_to_truth(candidates, E_true):
@@ -131,14 +131,14 @@ def test_refinement_jacobian_matches_finite_differences(synthetic):
     scene = synthetic.two_view(rng, count=20, noise_deg=1.0)
     state = (scene.R, scene.t, tangent_basis(scene.t))
     b1, b2 = scene.bearings_cam1.T, scene.bearings_cam2.T
-    _, jacobian = _epipolar_residuals(state, b1, b2)
+    _, jacobian = epipolar_residuals(state, b1, b2)
     numeric = np.zeros_like(jacobian)
     step = 1e-7
     for k in range(5):
         delta = np.zeros(5)
         delta[k] = step
-        plus = _epipolar_residuals(_retract_relative(state, delta), b1, b2)[0]
-        minus = _epipolar_residuals(_retract_relative(state, -delta), b1, b2)[0]
+        plus = epipolar_residuals(retract_relative(state, delta), b1, b2)[0]
+        minus = epipolar_residuals(retract_relative(state, -delta), b1, b2)[0]
         numeric[..., k] = (plus - minus) / (2 * step)
     np.testing.assert_allclose(jacobian, numeric, atol=1e-7)
 
