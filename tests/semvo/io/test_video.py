@@ -59,18 +59,18 @@ def test_an_explicit_rate_times_the_frames(sample_video, tmp_path):
 
 def test_an_interrupted_conversion_leaves_a_valid_prefix(sample_video, tmp_path, monkeypatch):
     """Interrupted after the 6th image is on disk but before its times.txt line: 5 frames remain."""
-    import semvo.io.video as video
-
     written = []
 
-    def write_then_interrupt(path, image):
-        write_frame(path, image)
-        written.append(path)
-        if len(written) == 6:
-            raise KeyboardInterrupt
+    def write_then_interrupt(path, image, *args):
+        done = imwrite(path, image, *args)
+        if Path(path).parent.name == "images":
+            written.append(Path(path))
+            if len(written) == 6:
+                raise KeyboardInterrupt
+        return done
 
-    write_frame = video._write_frame
-    monkeypatch.setattr(video, "_write_frame", write_then_interrupt)
+    imwrite = cv2.imwrite
+    monkeypatch.setattr(cv2, "imwrite", write_then_interrupt)  # as a Ctrl-C would come
     with pytest.raises(KeyboardInterrupt):
         video_to_sequence(sample_video, tmp_path / "seq", SAMPLE / "calib.yaml")
     assert not written[-1].exists()
