@@ -12,11 +12,30 @@ from semvo.errors import SequenceError
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 
+# The last bytes of a complete file: JPEG's end-of-image marker, PNG's IEND chunk (with its CRC).
+_JPEG_START, _JPEG_END = b"\xff\xd8", b"\xff\xd9"
+_PNG_START, _PNG_END = b"\x89PNG", b"IEND\xaeB`\x82"
+_END_SEARCH_BYTES = 64  # writers may pad a file after its end marker
+
+
 def read_image(path: str | Path) -> np.ndarray:
-    """Read an image as uint8 [H, W] (grey) or [H, W, 3] (RGB)."""
+    """Read an image as uint8 [H, W] (grey) or [H, W, 3] (RGB).
+
+    A JPEG or PNG file cut short (no end marker: a copy or a recording that stopped midway) is
+    refused like an unreadable one; the decoders would return the part they got without a word.
+    """
     if not Path(path).is_file():
         raise SequenceError(f"{path}: image file not found")
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise SequenceError(f"{path}: cannot read the image ({exc.strerror or exc})") from None
+    tail = data[-_END_SEARCH_BYTES:]
+    if (data.startswith(_JPEG_START) and _JPEG_END not in tail) or (
+        data.startswith(_PNG_START) and _PNG_END not in tail
+    ):
+        raise SequenceError(f"{path}: the image file is truncated (it has no end marker)")
+    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if data else None
     if image is None:
         raise SequenceError(f"{path}: cannot read the image (empty or not a PNG/JPEG)")
     if image.dtype == np.uint16:

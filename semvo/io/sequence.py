@@ -153,6 +153,9 @@ class Sequence:
                        key=lambda p: natural_key(p.name))
         if not paths:
             raise SequenceError(f"{folder}: no images (expected .png or .jpg files)")
+        for path in paths:
+            if path.is_symlink() and not path.exists():
+                raise SequenceError(f"{path}: a symbolic link to nothing (broken, or a loop)")
         return paths
 
     def _read_times(self) -> np.ndarray:

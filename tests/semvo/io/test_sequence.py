@@ -103,6 +103,50 @@ def test_unreadable_image(tmp_path):
     _expect(root, SequenceError, "cannot read the image", "000002.png", index=2)
 
 
+@pytest.mark.parametrize("keep", [1 / 3, 0.999])
+def test_a_truncated_jpeg_is_refused_naming_the_file(tmp_path, keep):
+    root = make_sequence(tmp_path / "seq")
+    image = cv2.imread(str(root / "images" / "000002.png"))
+    (root / "images" / "000002.png").unlink()
+    for index in (0, 1, 3):
+        (root / "images" / f"{index:06d}.png").rename(root / "images" / f"{index:06d}.jpg")
+    cv2.imwrite(str(root / "images" / "000002.jpg"), image)
+    data = (root / "images" / "000002.jpg").read_bytes()
+    (root / "images" / "000002.jpg").write_bytes(data[: int(len(data) * keep)])
+    _expect(root, SequenceError, "the image file is truncated", "000002.jpg", index=2)
+
+
+def test_a_truncated_png_is_refused_and_a_complete_one_read(tmp_path):
+    root = make_sequence(tmp_path / "seq")
+    Sequence(root).read_image(1)
+    data = (root / "images" / "000001.png").read_bytes()
+    (root / "images" / "000001.png").write_bytes(data[:-20])
+    _expect(root, SequenceError, "the image file is truncated", "000001.png", index=1)
+
+
+def test_an_unreadable_image_says_why(tmp_path, monkeypatch):
+    """As for a file without read permission (which root, running the tests here, could read)."""
+    root = make_sequence(tmp_path / "seq")
+    sequence = Sequence(root)
+    read_bytes = Path.read_bytes
+
+    def refuse(path):
+        if path.name == "000001.png":
+            raise PermissionError(13, "Permission denied", str(path))
+        return read_bytes(path)
+
+    monkeypatch.setattr(Path, "read_bytes", refuse)
+    with pytest.raises(SequenceError, match=r"000001.png: cannot read the image \(Permission denied\)"):
+        sequence.frame(1)
+
+
+def test_a_symbolic_link_loop_among_the_images_is_named(tmp_path):
+    root = make_sequence(tmp_path / "seq")
+    (root / "images" / "000009.png").symlink_to(root / "images" / "000009.png")
+    with pytest.raises(SequenceError, match=r"000009.png: a symbolic link to nothing \(broken, or a loop\)"):
+        Sequence(root)
+
+
 def test_times_with_wrong_count_or_not_increasing(tmp_path):
     root = make_sequence(tmp_path / "seq")
     (root / "times.txt").write_text("1.0\n2.0\n3.0\n")
