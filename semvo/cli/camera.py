@@ -89,6 +89,25 @@ def _read_input(args: argparse.Namespace):
     return read_labels(args.input) if args.labels else read_image(args.input)
 
 
+def _check_output(args: argparse.Namespace) -> None:
+    """Refuse, before any work, an output that cannot be written or would replace the input."""
+    from semvo.io.images import IMAGE_SUFFIXES
+
+    suffixes = (".png",) if args.labels else IMAGE_SUFFIXES
+    if args.output.suffix.lower() not in suffixes:
+        raise SemvoError(f"{args.output}: the output must be a {' or '.join(suffixes)} file")
+    if args.output.resolve() == args.input.resolve():
+        raise SemvoError(f"{args.output}: the output would overwrite the input")
+
+
+def _check_panorama_size(width: int, height: int | None) -> None:
+    from semvo.camera.calib_io import MAX_IMAGE_SIDE
+
+    for name, value in (("--width", width), ("--height", height)):
+        if value is not None and not 16 <= value <= MAX_IMAGE_SIDE:
+            raise SemvoError(f"{name} must be from 16 to {MAX_IMAGE_SIDE} px, got {value}")
+
+
 def _write_output(args: argparse.Namespace, image) -> None:
     from semvo.io import write_image, write_labels
     from semvo.io.output import make_folder
@@ -101,6 +120,8 @@ def _write_output(args: argparse.Namespace, image) -> None:
 def unfold(args: argparse.Namespace, quiet: bool = False) -> int:
     from semvo.camera import load_calibration
 
+    _check_output(args)
+    _check_panorama_size(args.width, args.height)
     camera = load_calibration(args.calib)
     image = _read_input(args)
     if image.shape[:2] != (camera.height, camera.width):
@@ -116,6 +137,7 @@ def unfold(args: argparse.Namespace, quiet: bool = False) -> int:
 def fold(args: argparse.Namespace, quiet: bool = False) -> int:
     from semvo.camera import load_calibration
 
+    _check_output(args)
     camera = load_calibration(args.calib)
     image = _read_input(args)
     height, width = image.shape[:2]

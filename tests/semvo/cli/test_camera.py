@@ -52,3 +52,26 @@ def test_unfold_rejects_an_image_of_another_size(tmp_path):
     result = run_cli("unfold", tmp_path / "small.png", "--calib", CALIB_640, "-o", tmp_path / "o.png")
     assert result.returncode == 1 and "image is 100x100, the calibration" in result.stderr
     assert not (tmp_path / "o.png").exists()
+
+
+def test_unfold_and_fold_refuse_bad_outputs_and_sizes_before_any_work(tmp_path):
+    frame = tmp_path / "frame.png"
+    cv2.imwrite(str(frame), np.zeros((480, 640), np.uint8))
+    before = frame.read_bytes()
+    cases = [
+        (["unfold", frame, "-o", frame], "frame.png: the output would overwrite the input"),
+        (["fold", frame, "-o", frame], "frame.png: the output would overwrite the input"),
+        (["unfold", frame, "-o", tmp_path / "x.xyz"],
+         "x.xyz: the output must be a .png or .jpg or .jpeg file"),
+        (["unfold", frame, "--labels", "-o", tmp_path / "x.jpg"], "x.jpg: the output must be a .png file"),
+        (["unfold", frame, "-o", tmp_path / "p.png", "--width", "1000000"],
+         "--width must be from 16 to 16384 px, got 1000000"),
+        (["unfold", frame, "-o", tmp_path / "p.png", "--height", "2"],
+         "--height must be from 16 to 16384 px"),
+    ]
+    for args, message in cases:
+        result = run_cli(*args[:2], "--calib", CALIB_640, *args[2:])
+        assert result.returncode == 1 and message in result.stderr, (args, result.stderr)
+        assert result.stderr.count("\n") == 1
+    assert frame.read_bytes() == before
+    assert not (tmp_path / "p.png").exists() and not (tmp_path / "x.xyz").exists()
