@@ -18,6 +18,8 @@ _BOX_FACES = (
     ((0, 1, 5, 4), (0, -1, 0)), ((1, 3, 7, 5), (1, 0, 0)), ((3, 2, 6, 7), (0, 1, 0)),
     ((2, 0, 4, 6), (-1, 0, 0)), ((4, 5, 7, 6), (0, 0, 1)), ((0, 2, 3, 1), (0, 0, -1)),
 )
+_BOX_FACE_CORNERS = np.array([face for face, _ in _BOX_FACES])  # [6, 4]: the 4 sides, top, bottom
+_BOX_FACE_AXES = np.array([axis for _, axis in _BOX_FACES], np.float64)  # [6, 3]
 
 
 @dataclass(frozen=True)
@@ -64,6 +66,29 @@ def empty_mesh() -> Mesh:
                 np.zeros((0, 3), np.float32))
 
 
+def box_meshes(base_centres, sizes, class_ids, texture_ids, tints) -> Mesh:
+    """K closed axis-aligned boxes at once (agent parts: all 6 faces, 12 triangles each, in the
+    order of `MeshBuilder.add_box`): bottom face centres [K, 3] and sizes [K, 3] (m), class and
+    texture ids [K], tints [K, 3]."""
+    base_centres, sizes = np.asarray(base_centres, np.float64), np.asarray(sizes, np.float64)
+    local = (_BOX_CORNERS[None] - [0.5, 0.5, 0.0]) * sizes[:, None, :]  # [K, 8, 3]
+    corners, loc = (local + base_centres[:, None, :])[:, _BOX_FACE_CORNERS], local[:, _BOX_FACE_CORNERS]
+    uv = np.empty(loc.shape[:3] + (2,))  # [K, 6, 4, 2]
+    along = np.linalg.norm(loc[:, :4, 1, :2] - loc[:, :4, 0, :2], axis=2)
+    uv[:, :4, :, 0] = along[..., None] * np.array([0.0, 1.0, 1.0, 0.0])
+    uv[:, :4, :, 1] = loc[:, :4, :, 2] - local[:, None, None, 0, 2]
+    uv[:, 4:] = loc[:, 4:, :, :2] - local[:, None, None, 0, :2]
+    split = [[0, 1, 2], [0, 2, 3]]
+    count = len(base_centres) * 12
+    normals = np.broadcast_to(np.repeat(_BOX_FACE_AXES, 2, axis=0), (len(base_centres), 12, 3))
+    return Mesh(corners[:, :, split].reshape(count, 3, 3).astype(np.float32),
+                uv[:, :, split].reshape(count, 3, 2).astype(np.float32),
+                normals.reshape(count, 3).astype(np.float32),
+                np.repeat(np.asarray(class_ids, np.uint8), 12),
+                np.repeat(np.asarray(texture_ids, np.uint8), 12),
+                np.repeat(np.asarray(tints, np.float32), 12, axis=0))
+
+
 def yaw_matrix(yaw: float) -> np.ndarray:
     """Rotation about +z by `yaw` radians, [3, 3]."""
     c, s = np.cos(yaw), np.sin(yaw)
@@ -76,6 +101,10 @@ class MeshBuilder:
     def __init__(self):
         self._tris, self._uvs, self._normals = [], [], []
         self._classes, self._textures, self._tints = [], [], []
+
+    def __len__(self) -> int:
+        """Triangles added so far."""
+        return sum(len(tris) for tris in self._tris)
 
     def _add(self, tris: np.ndarray, uvs: np.ndarray, normals: np.ndarray, class_id: int,
              texture: Texture, tint) -> None:
@@ -116,21 +145,24 @@ class MeshBuilder:
         local = (_BOX_CORNERS - [0.5, 0.5, 0.0]) * size
         R = yaw_matrix(yaw)
         world = local @ R.T + np.asarray(base_centre, np.float64)
-        for face, axis in _BOX_FACES:
-            if axis[2] < 0 and not bottom:
-                continue
-            idx = list(face)
-            loc = local[idx]
-            if axis[2] != 0:
-                uv = loc[:, :2] - local[0, :2]
-                tex, cls = (top_texture or texture), (class_id if top_class is None else top_class)
-            else:
-                edge = loc[1] - loc[0]
-                along = np.linalg.norm(edge[:2])
-                u = np.array([0.0, along, along, 0.0])
-                uv = np.stack([u, loc[:, 2] - local[0, 2]], axis=1)
-                tex, cls = texture, class_id
-            self.add_quad(world[idx], uv, cls, tex, tint, outward=R @ np.asarray(axis, np.float64))
+        faces = _BOX_FACE_CORNERS if bottom else _BOX_FACE_CORNERS[:5]
+        axes = _BOX_FACE_AXES[:len(faces)]
+        corners, loc = world[faces], local[faces]  # [F, 4, 3]
+        uv = np.empty(loc.shape[:2] + (2,))
+        # sides: u along the face from its first corner, v up from the box's bottom
+        along = np.linalg.norm(loc[:4, 1, :2] - loc[:4, 0, :2], axis=1)
+        uv[:4, :, 0] = along[:, None] * np.array([0.0, 1.0, 1.0, 0.0])
+        uv[:4, :, 1] = loc[:4, :, 2] - local[0, 2]
+        uv[4:] = loc[4:, :, :2] - local[0, :2]  # top (and bottom): planar from the box's corner
+        tris = corners[:, [[0, 1, 2], [0, 2, 3]]].reshape(-1, 3, 3)
+        uvs = uv[:, [[0, 1, 2], [0, 2, 3]]].reshape(-1, 3, 2)
+        normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        normals *= np.where(np.sum(normals * (axes @ R.T), axis=1) < 0, -1.0, 1.0)[:, None]
+        normals = np.repeat(normals, 2, axis=0)
+        self._add(tris[:8], uvs[:8], normals[:8], class_id, texture, tint)
+        self._add(tris[8:], uvs[8:], normals[8:], class_id if top_class is None else top_class,
+                  top_texture or texture, tint)
 
     def add_blob(self, centre, radii, rng: np.random.Generator, class_id: int, texture: Texture,
                  tint=(1.0, 1.0, 1.0), roughness: float = 0.18) -> None:
