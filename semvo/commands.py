@@ -12,6 +12,7 @@ from semvo.camera import Panorama, load_calibration, save_calibration
 from semvo.classes import UNKNOWN_LABEL
 from semvo.errors import SemvoError
 from semvo.io import Sequence, read_image, read_labels, write_image, write_labels
+from semvo.io.motion import moving_share
 from semvo.io.output import make_folder
 
 
@@ -53,6 +54,10 @@ def info(args: argparse.Namespace, quiet: bool = False) -> int:
         print(f"all {len(sequence)} frames read without error")
         if label_counts.any():
             print(_label_summary(label_counts, sequence.classes))
+        share = moving_share(sequence)
+        if share is not None:
+            print(f"moving:       {100 * share.mean:.1f}% of the valid pixels see moving agents (motion/, "
+                  f"mean of the frames; 10th percentile {100 * share.p10:.1f}%, max {100 * share.max:.1f}%)")
     return 0
 
 

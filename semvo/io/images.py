@@ -33,7 +33,7 @@ def read_image(path: str | Path) -> np.ndarray:
 JPEG_QUALITY = 95
 """Quality of the JPEG frames semvo writes (simulated runs, converted videos)."""
 FRAME_PNG_COMPRESSION = 1  # frames as PNG: the fastest compression
-FRAME_FOLDERS = ("images", "semantics", "depth", "panoramas", "panorama_labels")
+FRAME_FOLDERS = ("images", "semantics", "depth", "motion", "panoramas", "panorama_labels")
 """A sequence folder's per-frame folders, files named by frame number (000123.png)."""
 
 

@@ -18,6 +18,7 @@ import yaml
 from semvo.camera import Camera, Panorama, save_calibration
 from semvo.classes import ClassTable
 from semvo.io.images import JPEG_QUALITY, discard_frames_from, frame_write_params, write_depth, write_labels
+from semvo.io.motion import MOTION_DIR, write_motion_mask
 from semvo.io.output import make_folder
 from semvo.io.trajectory import format_tum_line
 
@@ -33,13 +34,15 @@ def frame_stem(index: int) -> str:
     return f"{index:06d}"
 
 
-def write_frame_files(out_dir: Path, index: int, image: np.ndarray, labels: np.ndarray,
+def write_frame_files(out_dir: Path, index: int, image: np.ndarray, labels: np.ndarray, moving: np.ndarray,
                       depth_m: np.ndarray | None, image_format: str, panorama: Panorama | None,
                       jpeg_quality: int = JPEG_QUALITY) -> None:
-    """Frame `index`'s image, annular labels, depth (if given) and panoramas (if `panorama`)."""
+    """Frame `index`'s image, annular labels, motion mask (`moving` bool [H, W]), depth (if
+    given) and panoramas (if `panorama`)."""
     stem = frame_stem(index)
     write_rgb(out_dir / "images" / f"{stem}.{image_format}", image, jpeg_quality)
     write_labels(out_dir / "semantics" / f"{stem}.png", labels)
+    write_motion_mask(out_dir / MOTION_DIR / f"{stem}.png", moving)
     if depth_m is not None:
         write_depth(out_dir / "depth" / f"{stem}.png", depth_m)
     if panorama is not None:
@@ -60,7 +63,7 @@ class SequenceWriter:
     def __init__(self, out_dir: Path, camera: Camera, name: str, description: str, rate_hz: float,
                  depth: bool = True, panoramas: bool = False):
         self.out_dir = Path(out_dir)
-        folders = ["images", "semantics"] + (["depth"] if depth else [])
+        folders = ["images", "semantics", MOTION_DIR] + (["depth"] if depth else [])
         folders += ["panoramas", "panorama_labels"] if panoramas else []
         for folder in folders:
             make_folder(self.out_dir / folder)

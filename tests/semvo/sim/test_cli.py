@@ -80,7 +80,8 @@ def test_an_interrupted_run_keeps_a_valid_prefix(tmp_path):
     labels = np.zeros((120, 160), np.uint8)
     with SequenceWriter(tmp_path / "run", camera, "cut", "interrupted", 10.0) as writer:
         for index in range(3):
-            write_frame_files(tmp_path / "run", index, image, labels, np.full((120, 160), 2.0), "png", None)
+            write_frame_files(tmp_path / "run", index, image, labels, labels > 0, np.full((120, 160), 2.0),
+                              "png", None)
         writer.append(0.0, np.eye(4))
         writer.append(0.1, np.eye(4))
     sequence = Sequence(tmp_path / "run")
