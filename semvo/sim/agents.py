@@ -1,7 +1,10 @@
-"""Moving agents (pedestrians, cyclists, cars): simple box meshes moving along paths.
+"""Moving agents (pedestrians, cyclists, cars): articulated box meshes moving along paths.
 
 An agent's pose is a pure function of time: arc length s(t) = s0 + speed * t along its path.
 Template meshes are in the agent's own frame (x forward, y left, z up, origin on the ground).
+Limbs swing about a horizontal axis across the body (local y) through their joint, by
+swing * amplitude * sin(2 pi s / cycle + phase): a walker's legs and arms (amplitude growing with
+speed, none when standing), a cyclist's legs as it pedals.
 """
 
 from __future__ import annotations
@@ -13,12 +16,19 @@ from functools import cached_property
 import numpy as np
 
 from semvo.sim.labels import SimClass as C
-from semvo.sim.meshes import Mesh, MeshBuilder
+from semvo.sim.meshes import Mesh, box_meshes
 from semvo.sim.paths import LoopPath, ShuttlePath, evaluate_loops, evaluate_shuttles
 from semvo.sim.textures import Texture as T
 
 CAR_COLOURS = ((0.85, 0.1, 0.1), (0.1, 0.2, 0.7), (0.9, 0.9, 0.9), (0.15, 0.15, 0.15), (0.6, 0.6, 0.62),
                (0.2, 0.45, 0.2), (0.9, 0.75, 0.2), (0.35, 0.2, 0.1))
+SHIRT_TEXTURES = (T.CLOTH, T.CLOTH, T.STRIPES, T.CHECKS)
+TROUSER_TEXTURES = (T.CLOTH, T.DENIM, T.DENIM)
+SKIN_TONES = ((1.0, 1.0, 1.0), (0.85, 0.78, 0.72), (0.62, 0.5, 0.42), (0.42, 0.32, 0.26))
+WALK_CYCLE_M = 1.4  # distance of one full gait cycle (two steps) of an adult
+WALK_AMPLITUDE_RAD = 0.42  # hip swing at 1.4 m/s
+PEDAL_CYCLE_M = 4.5  # distance per crank turn
+PEDAL_AMPLITUDE_RAD = 0.45
 
 
 class AgentKind(StrEnum):
@@ -27,43 +37,143 @@ class AgentKind(StrEnum):
     CAR = "car"
 
 
-def car_template(rng: np.random.Generator) -> Mesh:
-    """A car, about 4.3 x 1.8 x 1.55 m, random paint colour."""
-    b = MeshBuilder()
+@dataclass(frozen=True)
+class Body:
+    """An agent's template: its mesh and how each triangle's limb swings.
+
+    Attributes:
+        mesh: N triangles in the agent frame.
+        swing: [N] float32, the limb's share of the gait amplitude, signed (0 = rigid).
+        pivot_xz: [N, 2] float32, the joint (x, z) in the agent frame that the limb turns about, m.
+        cycle_m: distance of one full gait cycle, m.
+    """
+
+    mesh: Mesh
+    swing: np.ndarray
+    pivot_xz: np.ndarray
+    cycle_m: float = 1.0
+
+    def __len__(self) -> int:
+        return len(self.mesh)
+
+
+class BodyBuilder:
+    """Boxes of an agent template, each rigid or a limb (swing, joint); `build()` -> Body."""
+
+    def __init__(self):
+        self._boxes: list[tuple] = []
+
+    def add_box(self, base_centre, size, class_id: int, texture: T, tint=(1.0, 1.0, 1.0), swing: float = 0.0,
+                joint_xz=(0.0, 0.0)) -> None:
+        """An axis-aligned box on `base_centre` (its bottom face centre) of `size` (m), that
+        swings by `swing` about `joint_xz`."""
+        self._boxes.append((base_centre, size, class_id, int(texture), tint, swing, joint_xz))
+
+    def build(self, cycle_m: float = 1.0) -> Body:
+        centres, sizes, classes, textures, tints, swing, joints = zip(*self._boxes, strict=True)
+        mesh = box_meshes(centres, sizes, classes, textures, np.asarray(tints, np.float64))
+        return Body(mesh, np.repeat(np.asarray(swing, np.float32), 12),
+                    np.repeat(np.asarray(joints, np.float32), 12, axis=0), cycle_m)
+
+
+def car_template(rng: np.random.Generator) -> Body:
+    """A car, about 4.3 x 1.8 x 1.5 m: painted body with door seams, glass cabin between pillars
+    under a roof, head and tail lights, number plates, bumpers, grille, mirrors, wheels with rims;
+    random paint colour."""
+    b = BodyBuilder()
     paint = np.asarray(CAR_COLOURS[rng.integers(len(CAR_COLOURS))]) * rng.uniform(0.85, 1.1)
-    length = rng.uniform(3.9, 4.7)
-    b.add_box((0, 0, 0.28), (length, 1.8, 0.72), 0.0, C.CAR, T.CAR_PAINT, paint)
-    b.add_box((-0.2, 0, 1.0), (length * 0.55, 1.6, 0.55), 0.0, C.CAR, T.GLASS)
+    length, width = rng.uniform(3.9, 4.7), 1.78
+    half = length / 2
+    b.add_box((0, 0, 0.3), (length, width, 0.68), C.CAR, T.CAR_PAINT, paint)
+    cabin_x, cabin_l = -0.15, length * 0.52
+    b.add_box((cabin_x, 0, 0.98), (cabin_l, width - 0.16, 0.48), C.CAR, T.GLASS)
+    b.add_box((cabin_x, 0, 1.46), (cabin_l + 0.04, width - 0.12, 0.05), C.CAR, T.CAR_PAINT, paint)
+    for x in (cabin_x - cabin_l / 2, cabin_x, cabin_x + cabin_l / 2):  # C, B and A pillars
+        for y in (-(width - 0.16) / 2, (width - 0.16) / 2):
+            b.add_box((x, y, 0.98), (0.09, 0.04, 0.48), C.CAR, T.CAR_PAINT, paint)
+    for x, face in ((half, 1.0), (-half, -1.0)):
+        b.add_box((x, 0, 0.25), (0.12, width + 0.02, 0.22), C.CAR, T.RUBBER)  # bumper
+        b.add_box((x + face * 0.015, 0, 0.36), (0.03, 0.52, 0.12), C.CAR, T.PLATE)
+        light = T.CAR_LIGHT if face > 0 else T.TAIL_LIGHT
+        for y in (-(width / 2 - 0.25), width / 2 - 0.25):
+            b.add_box((x + face * 0.01, y, 0.72), (0.03, 0.34, 0.16), C.CAR, light)
+    b.add_box((half + 0.01, 0, 0.66), (0.03, 0.62, 0.18), C.CAR, T.RUBBER)  # grille
+    b.add_box((0, 0, 0.5), (length - 0.3, width + 0.02, 0.07), C.CAR, T.RUBBER)  # side trim
+    b.add_box((cabin_x, 0, 0.96), (cabin_l, width - 0.14, 0.03), C.CAR, T.METAL, (1.3, 1.3, 1.3))  # sills
+    for x in (-0.32 * length, 0.32 * length):  # wheel arches
+        b.add_box((x, 0, 0.6), (0.82, width + 0.01, 0.07), C.CAR, T.RUBBER)
+    for x in (half - 0.12, -half + 0.12):  # side indicators
+        b.add_box((x, 0, 0.66), (0.1, width + 0.015, 0.05), C.CAR, T.TAIL_LIGHT, (1.1, 0.8, 0.3))
+    if rng.random() < 0.4:
+        for y in (-0.6, 0.6):
+            b.add_box((cabin_x, y, 1.51), (cabin_l * 0.8, 0.05, 0.05), C.CAR, T.METAL)  # roof rails
+    for y in (-(width / 2 + 0.06), width / 2 + 0.06):
+        b.add_box((cabin_x + cabin_l / 2 - 0.1, y, 1.0), (0.12, 0.12, 0.1), C.CAR, T.CAR_PAINT, paint)
     for x in (-0.32 * length, 0.32 * length):
         for y in (-0.8, 0.8):
-            b.add_box((x, y, 0.0), (0.64, 0.22, 0.64), 0.0, C.CAR, T.RUBBER)
+            b.add_box((x, y, 0.0), (0.64, 0.22, 0.64), C.CAR, T.RUBBER)
+            b.add_box((x, np.sign(y) * 0.915, 0.14), (0.38, 0.01, 0.38), C.CAR, T.RIM)
     return b.build()
 
 
-def person_template(rng: np.random.Generator) -> Mesh:
-    """A pedestrian about 1.6-1.9 m tall."""
-    b = MeshBuilder()
-    s = rng.uniform(0.92, 1.08)
-    shirt = rng.uniform(0.2, 1.0, 3)
-    trousers = rng.uniform(0.1, 0.5) * np.ones(3) * (1, 1, rng.uniform(1.0, 1.6))
-    b.add_box((0, 0, 0), (0.26, 0.34, 0.84 * s), 0.0, C.PERSON, T.CLOTH, trousers)
-    b.add_box((0, 0, 0.84 * s), (0.28, 0.46, 0.62 * s), 0.0, C.PERSON, T.CLOTH, shirt)
-    b.add_box((0, 0, 1.46 * s), (0.2, 0.18, 0.25 * s), 0.0, C.PERSON, T.CLOTH, (0.95, 0.75, 0.6))
-    return b.build()
+def person_template(rng: np.random.Generator) -> Body:
+    """An articulated pedestrian: shoes, legs, hips, torso, arms, hands, neck, head and hair,
+    sometimes a backpack; adults 1.55-1.9 m tall, children 1.0-1.3 m, build and clothes varied."""
+    b = BodyBuilder()
+    s = rng.uniform(0.58, 0.75) if rng.random() < 0.12 else rng.uniform(0.9, 1.08)
+    w = s * rng.uniform(0.88, 1.15)  # girth
+    shirt = rng.uniform(0.15, 1.0, 3)
+    trousers = rng.uniform(0.1, 0.6) * np.array([1, 1, rng.uniform(1.0, 1.6)])
+    shirt_texture = SHIRT_TEXTURES[rng.integers(len(SHIRT_TEXTURES))]
+    trouser_texture = TROUSER_TEXTURES[rng.integers(len(TROUSER_TEXTURES))]
+    skin = SKIN_TONES[rng.integers(len(SKIN_TONES))]
+    hip, shoulder = 0.86 * s, 1.42 * s
+    for side in (1.0, -1.0):  # left (+y) leg forward when the left arm is back
+        y_leg, y_arm = side * 0.085 * w, side * (0.19 + 0.055) * w
+        b.add_box((0.03 * s, y_leg, 0.0), (0.26 * s, 0.11 * w, 0.08 * s), C.PERSON, T.RUBBER,
+                  swing=side, joint_xz=(0.0, hip))
+        b.add_box((0.0, y_leg, 0.07 * s), (0.15 * s, 0.13 * w, hip - 0.07 * s), C.PERSON, trouser_texture,
+                  trousers, swing=side, joint_xz=(0.0, hip))
+        b.add_box((0.0, y_arm, shoulder - 0.58 * s), (0.09 * w, 0.09 * w, 0.58 * s), C.PERSON, shirt_texture,
+                  shirt, swing=-0.8 * side, joint_xz=(0.0, shoulder))
+        b.add_box((0.0, y_arm, shoulder - 0.68 * s), (0.08 * w, 0.07 * w, 0.1 * s), C.PERSON, T.SKIN, skin,
+                  swing=-0.8 * side, joint_xz=(0.0, shoulder))
+    b.add_box((0, 0, hip - 0.06 * s), (0.2 * w, 0.34 * w, 0.14 * s), C.PERSON, trouser_texture, trousers)
+    b.add_box((0, 0, hip + 0.06 * s), (0.22 * w, 0.38 * w, 0.52 * s), C.PERSON, shirt_texture, shirt)
+    b.add_box((0, 0, hip + 0.04 * s), (0.23 * w, 0.39 * w, 0.04 * s), C.PERSON, T.RUBBER)  # belt
+    b.add_box((0, 0, 1.41 * s), (0.17 * w, 0.22 * w, 0.04 * s), C.PERSON, T.CLOTH, shirt * 0.6)  # collar
+    if rng.random() < 0.4:  # a print on the shirt
+        b.add_box((0.11 * w, 0, 1.1 * s), (0.012, 0.18 * w, 0.14 * s), C.PERSON, T.CLOTH,
+                  rng.uniform(0.1, 1.0, 3))
+    b.add_box((0, 0, 1.44 * s), (0.1 * s, 0.1 * s, 0.07 * s), C.PERSON, T.SKIN, skin)
+    b.add_box((0.01 * s, 0, 1.5 * s), (0.19 * s, 0.16 * s, 0.22 * s), C.PERSON, T.SKIN, skin)
+    b.add_box((-0.02 * s, 0, 1.6 * s), (0.18 * s, 0.17 * s, 0.13 * s), C.PERSON, T.HAIR,
+              rng.uniform(0.4, 1.6, 3) ** 0.5)
+    if rng.random() < 0.3:
+        b.add_box((-0.16 * w, 0, 1.0 * s), (0.12 * w, 0.3 * w, 0.38 * s), C.PERSON, T.CLOTH,
+                  rng.uniform(0.1, 0.9, 3))
+    return b.build(WALK_CYCLE_M * s)
 
 
-def cyclist_template(rng: np.random.Generator) -> Mesh:
-    """A bicycle (class bicycle) with its rider (class rider)."""
-    b = MeshBuilder()
+def cyclist_template(rng: np.random.Generator) -> Body:
+    """A bicycle (class bicycle) with its rider (class rider), whose legs pedal."""
+    b = BodyBuilder()
     for x in (-0.52, 0.52):
-        b.add_box((x, 0, 0.0), (0.66, 0.05, 0.66), 0.0, C.BICYCLE, T.RUBBER)
-    b.add_box((0, 0, 0.5), (1.0, 0.05, 0.08), 0.0, C.BICYCLE, T.METAL, rng.uniform(0.3, 1.2, 3))
-    b.add_box((-0.15, 0, 0.5), (0.06, 0.05, 0.45), 0.0, C.BICYCLE, T.METAL)
+        b.add_box((x, 0, 0.0), (0.66, 0.05, 0.66), C.BICYCLE, T.RIM)
+    b.add_box((0, 0, 0.5), (1.0, 0.05, 0.08), C.BICYCLE, T.METAL, rng.uniform(0.3, 1.2, 3))
+    b.add_box((-0.15, 0, 0.5), (0.06, 0.05, 0.45), C.BICYCLE, T.METAL)
+    b.add_box((0.45, 0, 0.55), (0.05, 0.5, 0.5), C.BICYCLE, T.METAL)
     shirt = rng.uniform(0.2, 1.0, 3)
-    b.add_box((-0.1, 0, 0.55), (0.3, 0.32, 0.45), 0.0, C.RIDER, T.CLOTH, (0.2, 0.2, 0.3))
-    b.add_box((0.0, 0, 1.0), (0.42, 0.42, 0.58), 0.0, C.RIDER, T.CLOTH, shirt)
-    b.add_box((0.1, 0, 1.58), (0.2, 0.18, 0.24), 0.0, C.RIDER, T.CLOTH, (0.95, 0.75, 0.6))
-    return b.build()
+    hip = 0.95
+    for side in (1.0, -1.0):
+        b.add_box((0.0, side * 0.1, 0.25), (0.13, 0.12, hip - 0.25), C.RIDER, T.DENIM, (0.6, 0.6, 0.7),
+                  swing=side, joint_xz=(-0.1, hip))
+        b.add_box((0.25, side * 0.24, 0.95), (0.45, 0.08, 0.08), C.RIDER, T.CLOTH, shirt)
+    b.add_box((-0.1, 0, 0.9), (0.3, 0.32, 0.15), C.RIDER, T.DENIM, (0.6, 0.6, 0.7))
+    b.add_box((0.0, 0, 1.05), (0.36, 0.4, 0.5), C.RIDER, T.STRIPES, shirt)
+    b.add_box((0.1, 0, 1.58), (0.2, 0.17, 0.22), C.RIDER, T.SKIN, SKIN_TONES[rng.integers(len(SKIN_TONES))])
+    b.add_box((0.08, 0, 1.7), (0.26, 0.22, 0.1), C.RIDER, T.CLOTH, rng.uniform(0.2, 1.0, 3))
+    return b.build(PEDAL_CYCLE_M)
 
 
 TEMPLATES = {AgentKind.PEDESTRIAN: person_template, AgentKind.CYCLIST: cyclist_template,
@@ -72,17 +182,33 @@ TEMPLATES = {AgentKind.PEDESTRIAN: person_template, AgentKind.CYCLIST: cyclist_t
 CLEARANCE_M = {AgentKind.PEDESTRIAN: 0.45, AgentKind.CYCLIST: 0.9, AgentKind.CAR: 2.6}
 
 
+def gait_amplitude(kind: AgentKind, speed_mps: float) -> float:
+    """Limb swing amplitude (rad) of an agent of `kind` at `speed_mps`: walkers swing more the
+    faster they walk (none when standing), riders pedal at a constant amplitude, cars have none."""
+    if kind is AgentKind.PEDESTRIAN:
+        return WALK_AMPLITUDE_RAD * float(np.clip(speed_mps / 1.4, 0.0, 1.3))
+    if kind is AgentKind.CYCLIST:
+        return PEDAL_AMPLITUDE_RAD if speed_mps > 0 else 0.0
+    return 0.0
+
+
 @dataclass(frozen=True)
 class Agent:
-    """One moving agent: `template` mesh moved along `path` at `speed_mps` from arc length `s0_m`;
-    `base_height_m` lifts it onto the sidewalk."""
+    """One agent: `template` moved along `path` at `speed_mps` from arc length `s0_m`;
+    `base_height_m` lifts it onto the sidewalk. Speed 0 = standing still (never moving).
+    Its limbs swing with phase 2 pi s / template.cycle_m + `gait_phase_rad`."""
 
     kind: AgentKind
     path: LoopPath | ShuttlePath
     speed_mps: float
     s0_m: float
     base_height_m: float
-    template: Mesh
+    template: Body
+    gait_phase_rad: float = 0.0
+
+    @property
+    def moving(self) -> bool:
+        return self.speed_mps > 0
 
     def pose(self, t: float) -> tuple[np.ndarray, float]:
         """(x, y) position [2] and heading (rad) at time `t` (s)."""
@@ -91,8 +217,19 @@ class Agent:
 
 
 @dataclass(frozen=True)
+class AgentMesh:
+    """The agents' triangles in the world at one time: `mesh` and, per triangle, whether its
+    agent moves (`moving` [N] bool) and its agent's velocity (`velocity_mps` [N, 3] float32,
+    world frame, m/s; limbs' own swing left out)."""
+
+    mesh: Mesh
+    moving: np.ndarray
+    velocity_mps: np.ndarray
+
+
+@dataclass(frozen=True)
 class AgentSet:
-    """All moving agents of a scenario; poses and meshes are computed for all agents at once."""
+    """All agents of a scenario; poses and meshes are computed for all agents at once."""
 
     agents: tuple[Agent, ...]
 
@@ -102,8 +239,9 @@ class AgentSet:
         loops = [a for a in self.agents if isinstance(a.path, LoopPath)]
         order = loops + [a for a in self.agents if not isinstance(a.path, LoopPath)]
         shuttles = order[len(loops):]
-        templates = Mesh.concatenate([a.template for a in order])
+        templates = Mesh.concatenate([a.template.mesh for a in order])
         owner = np.repeat(np.arange(len(order)), [len(a.template) for a in order])
+        empty = np.zeros(0, np.float32)
         return {
             "order": order,
             "loops": np.array([a.path.as_row() for a in loops]).reshape(-1, 6),
@@ -112,44 +250,50 @@ class AgentSet:
             "s0": np.array([a.s0_m for a in order]), "speed": np.array([a.speed_mps for a in order]),
             "base": np.array([a.base_height_m for a in order], np.float32),
             "clearance": np.array([CLEARANCE_M[a.kind] for a in order]),
+            "moving": np.array([a.moving for a in order], bool),
+            "amplitude": np.array([gait_amplitude(a.kind, a.speed_mps) for a in order]),
+            "cycle": np.array([a.template.cycle_m for a in order]),
+            "phase": np.array([a.gait_phase_rad for a in order]),
+            "swing": np.concatenate([a.template.swing for a in order] or [empty]),
+            "pivot": np.concatenate([a.template.pivot_xz for a in order] or [empty.reshape(0, 2)]),
             "templates": templates, "owner": owner,
-            "sphere_centres": np.array([_bounding_sphere(a.template)[0] for a in order]).reshape(-1, 3),
-            "sphere_radii": np.array([_bounding_sphere(a.template)[1] for a in order]),
+            "sphere_centres": np.array([_bounding_sphere(a.template.mesh)[0] for a in order]).reshape(-1, 3),
+            "sphere_radii": np.array([_bounding_sphere(a.template.mesh)[1] for a in order]),
         }
 
-    def _poses(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Positions [A, 2] and headings [A] of the agents in `_arrays` order at time t."""
+    def _poses(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions [A, 2], headings [A] and arc lengths [A] of the agents in `_arrays` order."""
         arrays = self._arrays
         s = arrays["s0"] + arrays["speed"] * t
         n_loops = len(arrays["loops"])
         xy_loop, heading_loop = evaluate_loops(arrays["loops"], s[:n_loops])
         xy_shuttle, heading_shuttle = evaluate_shuttles(arrays["shuttles"], s[n_loops:])
-        return np.concatenate([xy_loop, xy_shuttle]), np.concatenate([heading_loop, heading_shuttle])
+        return np.concatenate([xy_loop, xy_shuttle]), np.concatenate([heading_loop, heading_shuttle]), s
 
     def positions(self, t: float) -> np.ndarray:
         """[A, 2] positions at time t, in the order of `agents`."""
         if not self.agents:
             return np.zeros((0, 2))
-        xy, _ = self._poses(t)
+        xy, _, _ = self._poses(t)
         index = {id(a): i for i, a in enumerate(self._arrays["order"])}
         return xy[[index[id(a)] for a in self.agents]]
 
-    def _kept(self, t: float, near_xy, radius_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Positions [A, 2], headings [A] and which agents are rendered [A] (`mesh_at`)."""
-        xy, heading = self._poses(t)
+    def _kept(self, t: float, near_xy, radius_m: float):
+        """Positions [A, 2], headings [A], arc lengths [A] and which agents are rendered [A]."""
+        xy, heading, s = self._poses(t)
         keep = np.ones(len(xy), bool)
         if near_xy is not None:
             distance = np.hypot(*(xy - np.asarray(near_xy, np.float64)[None, :]).T)
             keep = (distance <= radius_m) & (distance >= self._arrays["clearance"])
-        return xy, heading, keep
+        return xy, heading, s, keep
 
     def bounding_spheres_at(self, t: float, near_xy=None, radius_m: float = np.inf):
         """Centres [K, 3] and radii [K] (world, metres) of spheres holding each agent that
-        `mesh_at` (same arguments) renders."""
+        `mesh_at` (same arguments) renders (limbs turn about joints inside the sphere)."""
         if not self.agents:
             return np.zeros((0, 3)), np.zeros(0)
         arrays = self._arrays
-        xy, heading, keep = self._kept(t, near_xy, radius_m)
+        xy, heading, _, keep = self._kept(t, near_xy, radius_m)
         local = arrays["sphere_centres"][keep]
         c, s = np.cos(heading[keep]), np.sin(heading[keep])
         centres = np.stack([c * local[:, 0] - s * local[:, 1] + xy[keep, 0],
@@ -157,27 +301,51 @@ class AgentSet:
                             local[:, 2] + arrays["base"][keep]], axis=1)
         return centres, arrays["sphere_radii"][keep]
 
-    def mesh_at(self, t: float, near_xy=None, radius_m: float = np.inf) -> Mesh:
-        """The agents' triangles in the world at time t; with `near_xy` (the camera), only agents
-        within `radius_m` of it and not so close that they would engulf it (CLEARANCE_M)."""
+    def mesh_at(self, t: float, near_xy=None, radius_m: float = np.inf) -> AgentMesh:
+        """The agents' triangles in the world at time t, limbs posed; with `near_xy` (the camera),
+        only agents within `radius_m` of it and not so close that they would engulf it
+        (CLEARANCE_M)."""
         if not self.agents:
-            return Mesh.concatenate([])
+            return AgentMesh(Mesh.concatenate([]), np.zeros(0, bool), np.zeros((0, 3), np.float32))
         arrays = self._arrays
-        xy, heading, keep = self._kept(t, near_xy, radius_m)
+        xy, heading, arc, keep = self._kept(t, near_xy, radius_m)
         selected = keep[arrays["owner"]]
         owner = arrays["owner"][selected]
         tm = arrays["templates"]
+        local, n = _pose_limbs(tm.triangles[selected], tm.normals[selected], arrays["swing"][selected],
+                               arrays["pivot"][selected],
+                               (arrays["amplitude"] * np.sin(2 * np.pi * arc / arrays["cycle"]
+                                                             + arrays["phase"]))[owner])
         c = np.cos(heading).astype(np.float32)[owner]
         s = np.sin(heading).astype(np.float32)[owner]
-        local = tm.triangles[selected]
         world = np.empty_like(local)
         world[..., 0] = c[:, None] * local[..., 0] - s[:, None] * local[..., 1] + xy[owner, 0, None]
         world[..., 1] = s[:, None] * local[..., 0] + c[:, None] * local[..., 1] + xy[owner, 1, None]
         world[..., 2] = local[..., 2] + arrays["base"][owner, None]
-        n = tm.normals[selected]
         normals = np.stack([c * n[:, 0] - s * n[:, 1], s * n[:, 0] + c * n[:, 1], n[:, 2]], axis=1)
-        return Mesh(world, tm.uv_m[selected], normals.astype(np.float32), tm.class_ids[selected],
+        mesh = Mesh(world, tm.uv_m[selected], normals.astype(np.float32), tm.class_ids[selected],
                     tm.texture_ids[selected], tm.tints[selected])
+        speed = arrays["speed"][owner].astype(np.float32)
+        velocity = np.stack([speed * c, speed * s, np.zeros_like(speed)], axis=1)
+        return AgentMesh(mesh, arrays["moving"][owner], velocity)
+
+
+def _pose_limbs(triangles: np.ndarray, normals: np.ndarray, swing: np.ndarray, pivot_xz: np.ndarray,
+                gait: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Triangles [N, 3, 3] and normals [N, 3] (agent frame) with each limb turned about the
+    lateral axis through its joint `pivot_xz` [N, 2] by swing [N] * gait [N] rad (positive
+    moves the far end of a hanging limb forward)."""
+    angle = (swing * gait).astype(np.float32)
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    dx = triangles[..., 0] - pivot_xz[:, None, 0]
+    dz = triangles[..., 2] - pivot_xz[:, None, 1]
+    posed = triangles.copy()
+    posed[..., 0] = pivot_xz[:, None, 0] + c * dx - s * dz
+    posed[..., 2] = pivot_xz[:, None, 1] + s * dx + c * dz
+    turned = normals.copy()
+    turned[:, 0] = c[:, 0] * normals[:, 0] - s[:, 0] * normals[:, 2]
+    turned[:, 2] = s[:, 0] * normals[:, 0] + c[:, 0] * normals[:, 2]
+    return posed, turned
 
 
 def _bounding_sphere(mesh: Mesh) -> tuple[np.ndarray, float]:

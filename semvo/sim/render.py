@@ -4,7 +4,9 @@ Every valid pixel's bearing (camera.bearing_grid()) is rotated into the world an
 camera centre into the static scene (one Embree scene built once) and into a small scene of the
 moving agents near the camera (rebuilt per frame); the nearer hit wins. Colour = texture (mip-
 mapped, chosen by the pixel footprint) * tint * (ambient + sun * max(0, n . l)), blended into
-haze with distance; misses see a sky gradient. Then exposure gain, sensor noise, mild blur.
+haze with distance; misses see a sky gradient. Then vignetting, exposure gain, sensor noise,
+motion blur over the exposure time (the image flow of camera and agent motion, from the poses
+at the shutter's opening and closing, on a coarse grid) and a mild optical blur.
 """
 
 from __future__ import annotations
@@ -26,6 +28,19 @@ from semvo.sim.world import World
 
 AGENT_RADIUS_M = 70.0  # agents farther than this are not rendered (a person there is ~2 px wide)
 MIN_INCIDENCE = 0.25  # |cos| floor of the footprint estimate at grazing angles
+FLOW_GRID_PX = 8  # the exposure's image flow is computed every 8 px and interpolated between
+MIN_BLUR_PX = 0.5  # flows shorter than this leave the image as it is
+MAX_BLUR_STEPS = 4  # at most 2^4 samples along the flow (flows up to 16 px are smeared evenly)
+
+
+@dataclass(frozen=True)
+class Exposure:
+    """The shutter of one frame: the camera poses T_world_cam [4, 4] when it opens and closes,
+    and the time it is open (s)."""
+
+    T_world_cam_open: np.ndarray
+    T_world_cam_close: np.ndarray
+    duration_s: float
 
 
 @dataclass(frozen=True)
@@ -56,7 +71,8 @@ class RenderOutput:
 
     image: uint8 [H, W, 3] RGB (black outside the valid area); labels: uint8 class ids (255
     outside the valid area); depth_m: float32 range along the ray, metres (NaN for sky and
-    outside); moving: bool, pixels that see a moving agent.
+    outside); moving: bool, pixels that see an agent moving at this time (standing people and
+    parked cars are not).
     """
 
     image: np.ndarray
@@ -116,15 +132,26 @@ class Renderer:
         lighting: sun, sky and haze.
         noise_std: sensor noise standard deviation, grey levels (0 = none).
         blur_sigma: Gaussian blur of the final image, pixels (0 = none).
+        vignetting: relative darkening at the image's outermost valid radius from the principal
+            point, falling off with the 4th power of the radius (0 = none).
     """
 
     def __init__(self, world: World, camera: Camera, atlas: TextureAtlas, agents: AgentSet | None = None,
-                 lighting: Lighting | None = None, noise_std: float = 0.0, blur_sigma: float = 0.4):
+                 lighting: Lighting | None = None, noise_std: float = 0.0, blur_sigma: float = 0.4,
+                 vignetting: float = 0.0):
         self.world, self.camera, self.atlas = world, camera, atlas
         self.agents = agents if agents is not None else AgentSet(())
         self.lighting = lighting if lighting is not None else Lighting()
         self.noise_std, self.blur_sigma = float(noise_std), float(blur_sigma)
         mask = camera.valid_mask()
+        self._vignette = self._vignette_gain(camera, mask, vignetting)
+        rows, cols = np.arange(FLOW_GRID_PX // 2, camera.height, FLOW_GRID_PX), np.arange(
+            FLOW_GRID_PX // 2, camera.width, FLOW_GRID_PX)
+        grid_pixels = (rows[:, None] * camera.width + cols[None, :]).ravel()
+        ray_of_pixel = np.full(camera.height * camera.width, -1, np.int64)
+        ray_of_pixel[np.flatnonzero(mask)] = np.arange(mask.sum())
+        self._flow_grid_shape = (len(rows), len(cols))
+        self._flow_grid_rays = ray_of_pixel[grid_pixels]  # -1: the grid point is not a valid pixel
         self._valid_rgb = np.repeat(mask[:, :, None], 3, axis=2).astype(np.uint8)
         self._pixel_index = np.flatnonzero(mask)
         grid = camera.bearing_grid()
@@ -140,6 +167,18 @@ class Renderer:
         self._noise_bank: np.ndarray | None = None
 
     @staticmethod
+    def _vignette_gain(camera: Camera, mask: np.ndarray, strength: float) -> np.ndarray | None:
+        """[N] float32 gain of each valid pixel, 1 - strength * (r / r_max)^4 with r the distance
+        from the principal point (the image of the optical axis); None without vignetting."""
+        if strength <= 0 or not mask.any():
+            return None
+        rows, cols = np.nonzero(mask)
+        pixels, _ = camera.project(np.array([[0.0, 0.0, 1.0]]))
+        cx, cy = pixels[0]
+        radius = np.hypot(cols - cx, rows - cy)
+        return (1.0 - strength * (radius / radius.max()) ** 4).astype(np.float32)
+
+    @staticmethod
     def _pixel_angles(grid: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """[N] angular size of each valid pixel, radians (from its neighbours' bearings)."""
         right = np.roll(grid, -1, axis=1)
@@ -153,10 +192,11 @@ class Renderer:
         return angle[mask].astype(np.float32)
 
     def render(self, T_world_cam: np.ndarray, t: float = 0.0, gain: float = 1.0,
-               noise_seed: tuple[int, ...] | None = None) -> RenderOutput:
+               noise_seed: tuple[int, ...] | None = None, exposure: Exposure | None = None) -> RenderOutput:
         """Render the camera at pose `T_world_cam` [4, 4] at time `t` (s, places the agents).
 
-        gain: exposure multiplier; noise_seed: seeds the sensor noise (deterministic frames).
+        gain: exposure multiplier; noise_seed: seeds the sensor noise (deterministic frames);
+        exposure: the shutter, for motion blur (None = an instant, no blur).
         """
         T_world_cam = np.asarray(T_world_cam, np.float64)
         centre = T_world_cam[:3, 3]
@@ -167,7 +207,9 @@ class Renderer:
         prim, tfar, u, v = hit["primID"], hit["tfar"], hit["u"], hit["v"]
         table, classes = self._static_table, self._static_classes
         moving = np.zeros(len(prim), bool)
-        agent_mesh = self.agents.mesh_at(t, centre[:2], AGENT_RADIUS_M)
+        velocity = None  # [N, 3] world velocity of the surface each ray hits, m/s (agents only)
+        agents = self.agents.mesh_at(t, centre[:2], AGENT_RADIUS_M)
+        agent_mesh = agents.mesh
         rays = self._agent_rays(T_world_cam, *self.agents.bounding_spheres_at(t, centre[:2], AGENT_RADIUS_M))
         if len(agent_mesh) and len(rays):
             limit = np.minimum(tfar[rays], np.float32(AGENT_RADIUS_M + 10.0))
@@ -175,7 +217,10 @@ class Renderer:
                                                dists=limit, output=1)
             hits = agent_hit["primID"] >= 0
             agent_rays = rays[hits]
-            moving[agent_rays] = True
+            moving[agent_rays] = agents.moving[agent_hit["primID"][hits]]
+            if exposure is not None:
+                velocity = np.zeros((len(prim), 3), np.float32)
+                velocity[agent_rays] = agents.velocity_mps[agent_hit["primID"][hits]]
             table = np.concatenate([table, _shading_table(agent_mesh, self.atlas, self.lighting)], axis=1)
             classes = np.concatenate([classes, agent_mesh.class_ids])
             prim, tfar, u, v = prim.copy(), tfar.copy(), u.copy(), v.copy()
@@ -203,7 +248,37 @@ class Renderer:
                 colour[:, sky] = self._sky(directions[sky])
             labels = np.where(sky, labels, classes[safe_prim])
             depth = np.where(sky, depth, tfar)
-        return self._finish(colour, labels, depth, moving, gain, noise_seed)
+        flow = None if exposure is None else self._exposure_flow(exposure, directions, depth, velocity)
+        return self._finish(colour, labels, depth, moving, gain, noise_seed, flow)
+
+    def _exposure_flow(self, exposure: Exposure, directions: np.ndarray, depth: np.ndarray,
+                       velocity: np.ndarray | None) -> np.ndarray | None:
+        """[H, W, 2] float32 image motion (x, y) in pixels from the shutter's opening to its closing,
+        of the surfaces the rays see (directions [N, 3] world, depth [N] m, NaN = sky; velocity
+        [N, 3] m/s or None), computed on a FLOW_GRID_PX grid and interpolated; None when it is
+        shorter than MIN_BLUR_PX everywhere."""
+        rays = self._flow_grid_rays
+        sampled = rays >= 0
+        index = rays[sampled]
+        range_m = depth[index]
+        sky = ~np.isfinite(range_m)
+        centre = exposure.T_world_cam_open[:3, 3] * 0.5 + exposure.T_world_cam_close[:3, 3] * 0.5
+        # points in the world (sky: directions, at infinity); each pose sees them in its own frame
+        points = centre + directions[index] * np.where(sky, 0.0, range_m)[:, None]
+        shift = (np.zeros_like(points) if velocity is None
+                 else velocity[index].astype(np.float64) * (exposure.duration_s / 2))
+        pixels = []
+        for T, sign in ((exposure.T_world_cam_open, -1.0), (exposure.T_world_cam_close, 1.0)):
+            rotation = T[:3, :3]
+            seen = np.where(sky[:, None], directions[index] @ rotation,
+                            (points + sign * shift - T[:3, 3]) @ rotation)
+            pixels.append(self.camera.project(seen)[0])
+        motion = np.nan_to_num(pixels[1] - pixels[0]).astype(np.float32)
+        if not np.any(np.abs(motion) >= MIN_BLUR_PX):
+            return None
+        coarse = np.zeros(self._flow_grid_shape + (2,), np.float32)
+        coarse.reshape(-1, 2)[sampled] = motion
+        return cv2.resize(coarse, (self.camera.width, self.camera.height), interpolation=cv2.INTER_LINEAR)
 
     def _agent_rays(self, T_world_cam: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
         """Indices of the rays that may hit one of the spheres (world centres [K, 3], radii [K]):
@@ -311,9 +386,11 @@ class Renderer:
         offset = int(np.random.default_rng(noise_seed).integers(0, n))
         return self._noise_bank[offset:offset + n]
 
-    def _finish(self, colour, labels, depth, moving, gain, noise_seed) -> RenderOutput:
+    def _finish(self, colour, labels, depth, moving, gain, noise_seed, flow) -> RenderOutput:
         H, W = self.camera.height, self.camera.width
         colour *= np.float32(gain)
+        if self._vignette is not None:
+            colour *= self._vignette
         if self.noise_std > 0:
             colour += self._noise(noise_seed)
         image = np.zeros((H, W, 3), np.uint8)
@@ -321,6 +398,8 @@ class Renderer:
         # scatter whole 3-byte pixels (one element each) rather than three channels
         pixel = np.dtype((np.void, 3))
         image.view(pixel).ravel()[self._pixel_index] = rgb8.view(pixel).ravel()
+        if flow is not None:
+            image = _motion_blur(image, flow)
         if self.blur_sigma > 0:
             image = cv2.GaussianBlur(image, (0, 0), self.blur_sigma)
             image *= self._valid_rgb  # 0 outside the valid area again (an order quicker than a mask)
@@ -332,3 +411,27 @@ class Renderer:
         full_moving[self._pixel_index] = moving
         return RenderOutput(image, full_labels.reshape(H, W), full_depth.reshape(H, W),
                             full_moving.reshape(H, W))
+
+
+def _motion_blur(image: np.ndarray, flow: np.ndarray) -> np.ndarray:
+    """`image` [H, W, 3] averaged along `flow` [H, W, 2] (pixels over the exposure, centred on
+    each pixel). Built by halving: step k averages two copies shifted by -+flow / 2^(k+1), so
+    after k steps a pixel is the mean of 2^k samples along its flow; step k runs where the
+    flow is longer than 2^(k-1) px (the samples stay at most about 1 px apart, so an edge
+    smears instead of repeating), in the bounding box of those pixels. Applied after the sensor
+    noise, which it smooths a little where the image moves (one pass instead of two)."""
+    length = np.hypot(flow[..., 0], flow[..., 1])
+    blurred = image
+    for step in range(1, MAX_BLUR_STEPS + 1):
+        needs = length >= max(MIN_BLUR_PX, 2.0 ** (step - 1))
+        rows, cols = np.flatnonzero(needs.any(axis=1)), np.flatnonzero(needs.any(axis=0))
+        if not len(rows):
+            break
+        y0, y1, x0, x1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+        offset = flow[y0:y1, x0:x1] / np.float32(2 ** (step + 1))
+        ys, xs = np.mgrid[y0:y1, x0:x1].astype(np.float32)
+        copies = [cv2.remap(blurred, xs + sign * offset[..., 0], ys + sign * offset[..., 1], cv2.INTER_LINEAR,
+                            borderMode=cv2.BORDER_REFLECT) for sign in (-1.0, 1.0)]
+        blurred = blurred.copy()
+        blurred[y0:y1, x0:x1] = cv2.addWeighted(copies[0], 0.5, copies[1], 0.5, 0.0)
+    return blurred

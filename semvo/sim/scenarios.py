@@ -40,6 +40,11 @@ class Scenario:
     """frame rate"""
     noise_std: float = 4.0
     """sensor noise (standard deviation before the blur), grey levels"""
+    exposure_ms: float = 8.0
+    """shutter time: camera and agent motion during it blur the image (0 = none). A vehicle
+    camera keeps it short: at 7 m/s, 8 ms smear a parked car 2 m away over 20 px at 1280x960"""
+    vignetting: float = 0.25
+    """relative darkening at the image's outer edge (Renderer's vignetting)"""
     exposure_drift: float = 0.0
     """relative amplitude of a slow exposure (gain) drift, 0 = constant exposure"""
     exposure_period_s: float = 25.0
@@ -63,14 +68,21 @@ SCENARIOS: tuple[Scenario, ...] = (
              world=CAMPUS, motion=ROBOT),
     Scenario("campus-dynamic", "mobile robot on campus sidewalks among many walking pedestrians, "
              "cyclists and driving cars", world=CAMPUS, motion=ROBOT,
-             agents=AgentDensity(pedestrians=30.0, crossing=8.0, cyclists=4.0, cars=7.0)),
+             agents=AgentDensity(pedestrians=30.0, crossing=8.0, cyclists=4.0, cars=7.0, standing=4.0,
+                                 groups=3.0)),
     Scenario("street-vehicle", "car-mounted camera (1.8 m, 7 m/s) in city streets with traffic, "
              "exposure drift", world=STREET, motion=VEHICLE,
              agents=AgentDensity(pedestrians=6.0, crossing=1.5, cyclists=1.5, cars=3.0),
-             exposure_drift=0.12),
+             exposure_ms=2.0, exposure_drift=0.12),
     Scenario("rapid-motion", "hand-held style: fast yaw sweeps (50 deg, 0.35 Hz) and 2 deg shaking "
              "while walking a campus", world=CAMPUS, motion=RAPID,
              agents=AgentDensity(pedestrians=6.0, crossing=1.0, cyclists=1.0, cars=1.5), exposure_drift=0.08),
+    Scenario("campus-crowd", "mobile robot on a busy campus walkway: pedestrians and groups walking "
+             "with it, towards it and across at 1-4 m, a group walking along at its speed, cyclists, "
+             "cars on the road, some parked", world=CAMPUS, motion=ROBOT,
+             agents=AgentDensity(pedestrians=30.0, crossing=8.0, cyclists=4.0, cars=7.0, standing=4.0,
+                                 groups=3.0, path_walkers=12.0, path_groups=3.0, path_standing=2.0,
+                                 path_crossers=3.0, escort=3.0)),
 )
 
 BENCHMARK_SUITE: list[tuple[str, int]] = [

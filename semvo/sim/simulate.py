@@ -17,7 +17,7 @@ from semvo.camera import Camera, OCamCamera, Panorama, PinholeCamera, load_calib
 from semvo.errors import SemvoError
 from semvo.io import write_labels
 from semvo.sim.motion import CameraMotion, forward_view_pose
-from semvo.sim.render import Renderer, RenderOutput
+from semvo.sim.render import Exposure, Renderer, RenderOutput
 from semvo.sim.scenarios import Scenario
 from semvo.sim.textures import build_atlas
 from semvo.sim.traffic import spawn_agents
@@ -60,6 +60,12 @@ def parse_resolution(text: str) -> tuple[int, int]:
     return width, height
 
 
+def pinhole_view_pose(motion: CameraMotion, t: float, number: int) -> np.ndarray:
+    """T_world_cam [4, 4] of pinhole view `number` at time `t` (s): on the body, turned by
+    `number` golden angles from forward (views spread over every direction), 8 deg down."""
+    return forward_view_pose(motion.T_world_body(t), number * GOLDEN_ANGLE, np.radians(8.0))
+
+
 def pinhole_view_camera() -> PinholeCamera:
     """The perspective camera of --pinhole-views: 512 x 256, 90 deg horizontal field of view."""
     width, height = PINHOLE_SIZE
@@ -77,23 +83,31 @@ class Simulation:
     def __post_init__(self):
         self.world = generate_world(self.scenario.world, self.seed)
         self.atlas = build_atlas(np.random.default_rng(np.random.SeedSequence([self.seed, 4])))
-        self.agents = spawn_agents(self.world, self.scenario.agents, self.seed)
         self.motion = CameraMotion(self.world, self.scenario.motion, self.seed)
+        self.agents = spawn_agents(self.world, self.scenario.agents, self.seed, self.motion)
 
     def timestamp(self, index: int) -> float:
         return index / self.scenario.rate_hz
 
     def renderer(self, camera: Camera) -> Renderer:
         return Renderer(self.world, camera, self.atlas, self.agents, self.scenario.lighting,
-                        noise_std=self.scenario.noise_std)
+                        noise_std=self.scenario.noise_std, vignetting=self.scenario.vignetting)
 
     def render_frame(self, renderer: Renderer, index: int,
-                     T_world_cam: np.ndarray | None = None) -> RenderOutput:
-        """Frame `index` through `renderer` (at the run's pose for its camera unless given)."""
+                     pose_at: Callable[[float], np.ndarray] | None = None) -> RenderOutput:
+        """Frame `index` through `renderer`: the camera at `pose_at(t)` (T_world_cam [4, 4] at
+        time t, s; default the run's PAL pose for the renderer's mount), blurred by its motion
+        over the scenario's exposure time centred on the frame's timestamp."""
         t = self.timestamp(index)
-        if T_world_cam is None:
-            T_world_cam = self.motion.T_world_cam(t, renderer.camera.mount)
-        return renderer.render(T_world_cam, t, self.scenario.gain(t), noise_seed=(self.seed, index))
+        if pose_at is None:
+            def pose_at(time_s: float) -> np.ndarray:
+                return self.motion.T_world_cam(time_s, renderer.camera.mount)
+        exposure = None
+        if self.scenario.exposure_ms > 0:
+            half = self.scenario.exposure_ms / 2000.0
+            exposure = Exposure(pose_at(t - half), pose_at(t + half), 2 * half)
+        return renderer.render(pose_at(t), t, self.scenario.gain(t), noise_seed=(self.seed, index),
+                               exposure=exposure)
 
 
 @dataclass(frozen=True)
@@ -129,12 +143,14 @@ class FrameJob:
         s, sim = self.settings, self.sim
         t = sim.timestamp(index)
         T_world_cam = sim.motion.T_world_cam(t, self.camera.mount)
-        frame = sim.render_frame(self.renderer, index, T_world_cam)
-        write_frame_files(s.out_dir, index, frame.image, frame.labels, frame.depth_m if s.depth else None,
-                          s.image_format, self.panorama, s.jpeg_quality)
+        frame = sim.render_frame(self.renderer, index)
+        write_frame_files(s.out_dir, index, frame.image, frame.labels, frame.moving,
+                          frame.depth_m if s.depth else None, s.image_format, self.panorama, s.jpeg_quality)
         for number in s.view_slots.get(index, ()):
-            pose = forward_view_pose(sim.motion.T_world_body(t), number * GOLDEN_ANGLE, np.radians(8.0))
-            view = sim.render_frame(self.view_renderer, index, pose)
+            def pose_at(time_s: float, number: int = number) -> np.ndarray:
+                return pinhole_view_pose(sim.motion, time_s, number)
+
+            view = sim.render_frame(self.view_renderer, index, pose_at)
             folder = s.out_dir / "pinhole_views"
             write_rgb(folder / "images" / f"{number:06d}.png", view.image)
             write_labels(folder / "labels" / f"{number:06d}.png", view.labels)

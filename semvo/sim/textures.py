@@ -40,7 +40,20 @@ class Texture(IntEnum):
     CLOTH = 15
     RUBBER = 16
     ROOF = 17
+    CAR_LIGHT = 18
+    TAIL_LIGHT = 19
+    PLATE = 20
+    RIM = 21
+    SKIN = 22
+    HAIR = 23
+    DENIM = 24
+    STRIPES = 25
+    CHECKS = 26
 
+
+# Foliage is self-similar: leaves, twigs, clumps and the gaps between them give a crown the same
+# contrast at every distance, where a box-filtered mip level of one tile would fade to flat green.
+SELF_SIMILAR = (Texture.FOLIAGE,)
 
 # physical tile size of each texture, metres
 TILE_METRES = {
@@ -48,7 +61,9 @@ TILE_METRES = {
     Texture.GRASS: 4.0, Texture.BRICK_FACADE: 8.0, Texture.PLASTER_FACADE: 8.0,
     Texture.PLASTER: 6.0, Texture.FENCE: 2.0, Texture.FOLIAGE: 3.0, Texture.BARK: 1.0,
     Texture.METAL: 2.0, Texture.SIGN: 1.0, Texture.CAR_PAINT: 4.0, Texture.GLASS: 4.0,
-    Texture.CLOTH: 1.0, Texture.RUBBER: 1.0, Texture.ROOF: 8.0,
+    Texture.CLOTH: 1.0, Texture.RUBBER: 1.0, Texture.ROOF: 8.0, Texture.CAR_LIGHT: 0.4,
+    Texture.TAIL_LIGHT: 0.4, Texture.PLATE: 0.52, Texture.RIM: 0.4, Texture.SKIN: 1.0, Texture.HAIR: 1.0,
+    Texture.DENIM: 1.0, Texture.STRIPES: 1.0, Texture.CHECKS: 1.0,
 }
 
 
@@ -97,19 +112,26 @@ def _make(texture: Texture, rng: np.random.Generator) -> np.ndarray:
     mid = fractal_noise(rng, S, beta=1.8, low_cut=4.0)
     coarse = fractal_noise(rng, S, beta=3.0)
     if texture is Texture.ASPHALT:
-        return _colour((92, 92, 96), 0.45 * fine + 0.18 * mid + 0.10 * coarse)
+        # real asphalt is nearly flat at street-camera resolution: faint grain, large stains and
+        # darker repair patches, a few thin cracks
+        img = _colour((92, 92, 96), 0.11 * fine + 0.15 * mid + 0.12 * coarse)
+        patches = fractal_noise(rng, S, beta=3.5) > 1.2
+        img[patches] *= 0.8
+        cracks = np.abs(fractal_noise(rng, S, beta=2.5, low_cut=3.0)) < 0.015
+        img[cracks] *= 0.7
+        return img
     if texture is Texture.PAINT:
         return _colour((225, 225, 220), 0.06 * fine + 0.05 * coarse)
-    if texture is Texture.PAVING:  # 0.5 m square slabs with dark joints, 4 m tile = 8 slabs
+    if texture is Texture.PAVING:  # 0.5 m square slabs with faint joints, 4 m tile = 8 slabs; stains
         slab = S // 8
-        img = _colour((160, 154, 148), 0.30 * fine + 0.12 * mid)
-        slab_tone = rng.normal(0, 0.10, (8, 8)).astype(np.float32)
+        img = _colour((160, 154, 148), 0.08 * fine + 0.05 * mid + 0.10 * coarse)
+        slab_tone = rng.normal(0, 0.04, (8, 8)).astype(np.float32)
         img *= 1.0 + np.kron(slab_tone, np.ones((slab, slab), np.float32))[:, :, None]
-        joints = _grid_lines(S, slab, 3) | _grid_lines(S, slab, 3).T
-        img[joints] *= 0.55
+        joints = _grid_lines(S, slab, 2) | _grid_lines(S, slab, 2).T
+        img[joints] *= 0.7
         return img
     if texture is Texture.CONCRETE:
-        return _colour((170, 168, 162), 0.25 * fine + 0.10 * mid + 0.06 * coarse)
+        return _colour((170, 168, 162), 0.05 * fine + 0.05 * mid + 0.08 * coarse)
     if texture is Texture.GRASS:
         blades = fractal_noise(rng, S, beta=0.3)
         img = _colour((86, 128, 52), 0.55 * blades + 0.25 * mid + 0.15 * coarse)
@@ -143,9 +165,13 @@ def _make(texture: Texture, rng: np.random.Generator) -> np.ndarray:
         return img
     if texture is Texture.FOLIAGE:
         leaves = fractal_noise(rng, S, beta=1.0, low_cut=8.0)
-        img = _colour((62, 98, 40), 0.55 * leaves + 0.3 * mid + 0.35 * fine)
-        img[leaves < -0.6] *= 0.3
-        img[leaves > 1.2] *= 1.6
+        clusters = fractal_noise(rng, S, beta=0.8, low_cut=24.0)
+        img = _colour((62, 98, 40), 0.55 * leaves + 0.3 * mid + 0.5 * fine + 0.3 * clusters)
+        # clumps of leaves from 1 m down, with shadowed gaps between them: the contrast that
+        # distant crowns keep in coarse mip levels
+        clumps = fractal_noise(rng, S, beta=1.5, low_cut=3.0)
+        img[(leaves < -0.35) | (clusters < -0.6) | (clumps < -0.5)] *= 0.2
+        img[(leaves > 0.9) | (clusters > 1.0) | (clumps > 1.0)] *= 1.8
         return img
     if texture is Texture.BARK:
         streaks = np.repeat(fractal_noise(rng, S, beta=1.5)[:1], S, axis=0)
@@ -161,11 +187,83 @@ def _make(texture: Texture, rng: np.random.Generator) -> np.ndarray:
         img[radius >= 0.9] = np.float32([0.35, 0.35, 0.38])
         return img * (1.0 + 0.03 * fine[:, :, None])
     if texture is Texture.CAR_PAINT:
-        return _colour((200, 200, 200), 0.02 * fine + 0.05 * coarse)
-    if texture is Texture.GLASS:
-        return _colour((40, 48, 58), 0.2 * coarse + 0.05 * fine)
-    if texture is Texture.CLOTH:
-        return _colour((180, 180, 180), 0.25 * fine + 0.2 * mid)
+        # the body side is the tile's first 0.68 m (87 texels) from the bottom: a dark reflected
+        # ground below, a bright reflected sky band at the shoulder with buildings and trees in
+        # it, door seams every 1.1 m, a crease line, handles
+        rows, cols = np.arange(S)[:, None], np.arange(S)[None, :]
+        wave = np.repeat(fractal_noise(rng, S, beta=2.0)[:1], S, axis=0)
+        img = _colour((160, 160, 160), 0.02 * fine + 0.08 * coarse)
+        img[rows < 22 + 5 * wave] *= 0.5
+        band = (rows > 52 + 4 * wave) & (rows < 74 + 3 * wave)
+        reflected = fractal_noise(rng, S, beta=1.6, low_cut=6.0)
+        uprights = np.repeat(fractal_noise(rng, S, beta=1.0, low_cut=8.0)[:1], S, axis=0) > 0.8
+        img[band] *= np.where((reflected[band] > 0.3) | uprights[band], 1.0, 1.6)[:, None]
+        img[(rows < 52) & uprights] *= 0.75
+        door = int(S * 1.1 / 4.0)
+        u_in_door, v_in_band = cols % door, rows % (S // 4)
+        img[np.broadcast_to(u_in_door < 2, (S, S))] *= 0.45
+        img[np.broadcast_to(rows % (S // 8) < 2, (S, S))] *= 0.7
+        img[(u_in_door > 40) & (u_in_door < 58) & (v_in_band > 44) & (v_in_band < 50)] *= 0.4
+        return img
+    if texture is Texture.GLASS:  # dark glass reflecting sky, trees and buildings
+        streaks = np.repeat(fractal_noise(rng, S, beta=1.2)[:1], S, axis=0)
+        reflected = fractal_noise(rng, S, beta=2.5, low_cut=4.0)
+        img = _colour((40, 48, 58), 0.2 * coarse + 0.05 * fine)
+        img[reflected > 0.4] = np.float32([0.55, 0.62, 0.72])
+        img[(reflected > 0.1) & (reflected <= 0.4)] *= 1.7
+        img[streaks > 1.0] = np.float32([0.75, 0.8, 0.85])
+        return img
+    if texture is Texture.CLOTH:  # weave and folds
+        return _colour((180, 180, 180), 0.35 * fine + 0.3 * mid)
+    if texture is Texture.DENIM:
+        return _colour((150, 160, 190), 0.4 * fine + 0.2 * mid + 0.1 * coarse)
+    if texture is Texture.STRIPES:  # 4 cm stripes
+        stripes = (np.arange(S)[:, None] // (S // 25)) % 2 == 0
+        img = _colour((200, 200, 200), 0.15 * fine + 0.1 * mid) * np.ones((1, S, 1), np.float32)
+        img[np.broadcast_to(stripes, (S, S))] *= 0.3
+        return img
+    if texture is Texture.CHECKS:  # 8 cm checks with thin lines
+        ys, xs = np.mgrid[0:S, 0:S] // (S // 12)
+        img = _colour((200, 200, 200), 0.12 * fine + 0.1 * mid)
+        img[(ys + xs) % 2 == 0] *= 0.45
+        img[(np.arange(S)[:, None] % (S // 12) < 3) | (np.arange(S)[None, :] % (S // 12) < 3)] *= 0.5
+        return img
+    if texture is Texture.SKIN:
+        return _colour((220, 175, 140), 0.08 * fine + 0.1 * coarse)
+    if texture is Texture.HAIR:
+        return _colour((60, 45, 35), 0.3 * fine + 0.2 * mid)
+    if texture is Texture.CAR_LIGHT:  # a reflector bowl: bright centre, dark ring, chrome rim
+        ys, xs = (np.mgrid[0:S, 0:S] - S / 2 + 0.5) / (S / 2)
+        radius = np.hypot(xs, ys)
+        img = np.full((S, S, 3), 0.55, np.float32)
+        img[radius < 0.75] = np.float32([0.35, 0.36, 0.38])
+        img[radius < 0.45] = np.float32([0.97, 0.97, 0.92])
+        img[radius >= 0.92] = np.float32([0.15, 0.15, 0.16])
+        return img * (1.0 + 0.03 * fine[:, :, None])
+    if texture is Texture.TAIL_LIGHT:
+        img = _colour((190, 30, 25), 0.05 * fine)
+        img[(np.arange(S) % (S // 4)) < S // 16] = np.float32([0.35, 0.05, 0.05])
+        img[:, (np.arange(S) % (S // 3)) < S // 20] = np.float32([0.9, 0.75, 0.6])
+        return img
+    if texture is Texture.PLATE:  # white plate, dark border, seven dark characters
+        img = np.full((S, S, 3), 0.9, np.float32)
+        ys, xs = np.mgrid[0:S, 0:S] / S
+        glyph = (xs - 0.08) % (0.84 / 7)
+        characters = (xs > 0.08) & (xs < 0.92) & (ys > 0.38) & (ys < 0.62) & (glyph < 0.07)
+        characters &= ~((glyph > 0.02) & (glyph < 0.05) & (np.abs(ys - 0.5) < 0.06 + 0.04 * (glyph > 0.035)))
+        img[characters] = np.float32([0.1, 0.1, 0.12])
+        img[(ys < 0.3) | (ys > 0.7)] = np.float32([0.2, 0.2, 0.22])
+        img[(xs < 0.03) | (xs > 0.97)] = np.float32([0.2, 0.2, 0.22])
+        return img
+    if texture is Texture.RIM:  # five-spoke alloy rim in a dark tyre
+        ys, xs = (np.mgrid[0:S, 0:S] - S / 2 + 0.5) / (S / 2)
+        radius, angle = np.hypot(xs, ys), np.arctan2(ys, xs)
+        img = np.full((S, S, 3), 0.12, np.float32)
+        rim = radius < 0.7
+        img[rim] = np.float32([0.25, 0.25, 0.27])
+        spokes = rim & (np.cos(5 * angle) > 0.6)
+        img[spokes | (rim & (radius > 0.62)) | (radius < 0.15)] = np.float32([0.72, 0.73, 0.75])
+        return img
     if texture is Texture.RUBBER:
         return _colour((30, 30, 32), 0.1 * fine)
     if texture is Texture.ROOF:
@@ -201,8 +299,12 @@ def build_atlas(rng: np.random.Generator) -> TextureAtlas:
     chunks, offsets, cursor = [], np.zeros((len(Texture), MIP_LEVELS), np.int64), 0
     for texture in Texture:
         level = np.clip(_make(texture, rng) * 255.0, 0, 255).astype(np.float32)
+        detail = level.std(axis=(0, 1))
         for index in range(MIP_LEVELS):
             offsets[texture, index] = cursor
+            if texture in SELF_SIMILAR and index:  # each level as contrasted as the finest
+                mean = level.mean(axis=(0, 1))
+                level = mean + (level - mean) * (detail / np.maximum(level.std(axis=(0, 1)), 1e-6))
             quantised = np.clip(np.rint(level), 0, 255).astype(np.uint8).reshape(-1, 3)
             chunks.append(quantised)
             cursor += len(quantised)

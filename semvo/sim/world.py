@@ -334,6 +334,6 @@ def _parked_cars(b: MeshBuilder, world: World, rng: np.random.Generator) -> None
                 while d < length - p.sidewalk_width_m - 4.0:
                     x, y = start[0] + along[0] * d, start[1] + along[1] * d
                     yaw = np.arctan2(along[1], along[0]) + (np.pi if rng.random() < 0.5 else 0.0)
-                    car = car_template(rng)
+                    car = car_template(rng).mesh
                     b.add_mesh(car.transformed(yaw_matrix(yaw), (x, y, 0.0)))
                     d += 5.5 + rng.exponential(mean_gap)

@@ -77,7 +77,7 @@ def test_agent_poses_computed_together_match_each_agent(dynamic_sim):
     for t in (0.0, 3.7):
         one_by_one = np.array([a.pose(t)[0] for a in agents.agents])
         assert np.allclose(agents.positions(t), one_by_one)
-    mesh = agents.mesh_at(2.0)
+    mesh = agents.mesh_at(2.0).mesh
     assert len(mesh) == sum(len(a.template) for a in agents.agents)
     assert set(np.unique(mesh.class_ids)) <= {SimClass.CAR, SimClass.PERSON, SimClass.RIDER, SimClass.BICYCLE}
 
