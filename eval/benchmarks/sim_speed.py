@@ -57,7 +57,7 @@ def cpu_per_frame(name: str, resolution: tuple[int, int], frames: int, image_for
     with tempfile.TemporaryDirectory() as tmp:
         settings = RunSettings(get_scenario(name), 1, Path(tmp), resolution, True, False, image_format,
                                JPEG_QUALITY, {})
-        for folder in ("images", "semantics", "depth"):
+        for folder in ("images", "semantics", "motion", "depth"):
             (Path(tmp) / folder).mkdir()
         job = FrameJob(settings)
         job(0)

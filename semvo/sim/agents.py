@@ -45,12 +45,15 @@ class Body:
         mesh: N triangles in the agent frame.
         swing: [N] float32, the limb's share of the gait amplitude, signed (0 = rigid).
         pivot_xz: [N, 2] float32, the joint (x, z) in the agent frame that the limb turns about, m.
+        detail: [N] bool, small parts (lights, plates, hands, hair...) left out beyond
+            DETAIL_RADIUS_M, where they are a few pixels or less.
         cycle_m: distance of one full gait cycle, m.
     """
 
     mesh: Mesh
     swing: np.ndarray
     pivot_xz: np.ndarray
+    detail: np.ndarray
     cycle_m: float = 1.0
 
     def __len__(self) -> int:
@@ -64,16 +67,17 @@ class BodyBuilder:
         self._boxes: list[tuple] = []
 
     def add_box(self, base_centre, size, class_id: int, texture: T, tint=(1.0, 1.0, 1.0), swing: float = 0.0,
-                joint_xz=(0.0, 0.0)) -> None:
+                joint_xz=(0.0, 0.0), detail: bool = False) -> None:
         """An axis-aligned box on `base_centre` (its bottom face centre) of `size` (m), that
-        swings by `swing` about `joint_xz`."""
-        self._boxes.append((base_centre, size, class_id, int(texture), tint, swing, joint_xz))
+        swings by `swing` about `joint_xz`; a `detail` is left out far away (Body.detail)."""
+        self._boxes.append((base_centre, size, class_id, int(texture), tint, swing, joint_xz, detail))
 
     def build(self, cycle_m: float = 1.0) -> Body:
-        centres, sizes, classes, textures, tints, swing, joints = zip(*self._boxes, strict=True)
+        centres, sizes, classes, textures, tints, swing, joints, detail = zip(*self._boxes, strict=True)
         mesh = box_meshes(centres, sizes, classes, textures, np.asarray(tints, np.float64))
         return Body(mesh, np.repeat(np.asarray(swing, np.float32), 12),
-                    np.repeat(np.asarray(joints, np.float32), 12, axis=0), cycle_m)
+                    np.repeat(np.asarray(joints, np.float32), 12, axis=0),
+                    np.repeat(np.asarray(detail, bool), 12), cycle_m)
 
 
 def car_template(rng: np.random.Generator) -> Body:
@@ -90,29 +94,32 @@ def car_template(rng: np.random.Generator) -> Body:
     b.add_box((cabin_x, 0, 1.46), (cabin_l + 0.04, width - 0.12, 0.05), C.CAR, T.CAR_PAINT, paint)
     for x in (cabin_x - cabin_l / 2, cabin_x, cabin_x + cabin_l / 2):  # C, B and A pillars
         for y in (-(width - 0.16) / 2, (width - 0.16) / 2):
-            b.add_box((x, y, 0.98), (0.09, 0.04, 0.48), C.CAR, T.CAR_PAINT, paint)
+            b.add_box((x, y, 0.98), (0.09, 0.04, 0.48), C.CAR, T.CAR_PAINT, paint, detail=True)
     for x, face in ((half, 1.0), (-half, -1.0)):
-        b.add_box((x, 0, 0.25), (0.12, width + 0.02, 0.22), C.CAR, T.RUBBER)  # bumper
-        b.add_box((x + face * 0.015, 0, 0.36), (0.03, 0.52, 0.12), C.CAR, T.PLATE)
+        b.add_box((x, 0, 0.25), (0.12, width + 0.02, 0.22), C.CAR, T.RUBBER, detail=True)  # bumper
+        b.add_box((x + face * 0.015, 0, 0.36), (0.03, 0.52, 0.12), C.CAR, T.PLATE, detail=True)
         light = T.CAR_LIGHT if face > 0 else T.TAIL_LIGHT
         for y in (-(width / 2 - 0.25), width / 2 - 0.25):
-            b.add_box((x + face * 0.01, y, 0.72), (0.03, 0.34, 0.16), C.CAR, light)
-    b.add_box((half + 0.01, 0, 0.66), (0.03, 0.62, 0.18), C.CAR, T.RUBBER)  # grille
-    b.add_box((0, 0, 0.5), (length - 0.3, width + 0.02, 0.07), C.CAR, T.RUBBER)  # side trim
-    b.add_box((cabin_x, 0, 0.96), (cabin_l, width - 0.14, 0.03), C.CAR, T.METAL, (1.3, 1.3, 1.3))  # sills
+            b.add_box((x + face * 0.01, y, 0.72), (0.03, 0.34, 0.16), C.CAR, light, detail=True)
+    b.add_box((half + 0.01, 0, 0.66), (0.03, 0.62, 0.18), C.CAR, T.RUBBER, detail=True)  # grille
+    b.add_box((0, 0, 0.5), (length - 0.3, width + 0.02, 0.07), C.CAR, T.RUBBER, detail=True)  # side trim
+    b.add_box((cabin_x, 0, 0.96), (cabin_l, width - 0.14, 0.03), C.CAR, T.METAL, (1.3, 1.3, 1.3),
+              detail=True)  # window sills
     for x in (-0.32 * length, 0.32 * length):  # wheel arches
-        b.add_box((x, 0, 0.6), (0.82, width + 0.01, 0.07), C.CAR, T.RUBBER)
+        b.add_box((x, 0, 0.6), (0.82, width + 0.01, 0.07), C.CAR, T.RUBBER, detail=True)
     for x in (half - 0.12, -half + 0.12):  # side indicators
-        b.add_box((x, 0, 0.66), (0.1, width + 0.015, 0.05), C.CAR, T.TAIL_LIGHT, (1.1, 0.8, 0.3))
+        b.add_box((x, 0, 0.66), (0.1, width + 0.015, 0.05), C.CAR, T.TAIL_LIGHT, (1.1, 0.8, 0.3), detail=True)
     if rng.random() < 0.4:
         for y in (-0.6, 0.6):
-            b.add_box((cabin_x, y, 1.51), (cabin_l * 0.8, 0.05, 0.05), C.CAR, T.METAL)  # roof rails
+            b.add_box((cabin_x, y, 1.51), (cabin_l * 0.8, 0.05, 0.05), C.CAR, T.METAL,
+                      detail=True)  # roof rails
     for y in (-(width / 2 + 0.06), width / 2 + 0.06):
-        b.add_box((cabin_x + cabin_l / 2 - 0.1, y, 1.0), (0.12, 0.12, 0.1), C.CAR, T.CAR_PAINT, paint)
+        b.add_box((cabin_x + cabin_l / 2 - 0.1, y, 1.0), (0.12, 0.12, 0.1), C.CAR, T.CAR_PAINT, paint,
+                  detail=True)  # mirrors
     for x in (-0.32 * length, 0.32 * length):
         for y in (-0.8, 0.8):
             b.add_box((x, y, 0.0), (0.64, 0.22, 0.64), C.CAR, T.RUBBER)
-            b.add_box((x, np.sign(y) * 0.915, 0.14), (0.38, 0.01, 0.38), C.CAR, T.RIM)
+            b.add_box((x, np.sign(y) * 0.915, 0.14), (0.38, 0.01, 0.38), C.CAR, T.RIM, detail=True)
     return b.build()
 
 
@@ -131,27 +138,28 @@ def person_template(rng: np.random.Generator) -> Body:
     for side in (1.0, -1.0):  # left (+y) leg forward when the left arm is back
         y_leg, y_arm = side * 0.085 * w, side * (0.19 + 0.055) * w
         b.add_box((0.03 * s, y_leg, 0.0), (0.26 * s, 0.11 * w, 0.08 * s), C.PERSON, T.RUBBER,
-                  swing=side, joint_xz=(0.0, hip))
+                  swing=side, joint_xz=(0.0, hip), detail=True)
         b.add_box((0.0, y_leg, 0.07 * s), (0.15 * s, 0.13 * w, hip - 0.07 * s), C.PERSON, trouser_texture,
                   trousers, swing=side, joint_xz=(0.0, hip))
         b.add_box((0.0, y_arm, shoulder - 0.58 * s), (0.09 * w, 0.09 * w, 0.58 * s), C.PERSON, shirt_texture,
                   shirt, swing=-0.8 * side, joint_xz=(0.0, shoulder))
         b.add_box((0.0, y_arm, shoulder - 0.68 * s), (0.08 * w, 0.07 * w, 0.1 * s), C.PERSON, T.SKIN, skin,
-                  swing=-0.8 * side, joint_xz=(0.0, shoulder))
+                  swing=-0.8 * side, joint_xz=(0.0, shoulder), detail=True)
     b.add_box((0, 0, hip - 0.06 * s), (0.2 * w, 0.34 * w, 0.14 * s), C.PERSON, trouser_texture, trousers)
     b.add_box((0, 0, hip + 0.06 * s), (0.22 * w, 0.38 * w, 0.52 * s), C.PERSON, shirt_texture, shirt)
-    b.add_box((0, 0, hip + 0.04 * s), (0.23 * w, 0.39 * w, 0.04 * s), C.PERSON, T.RUBBER)  # belt
-    b.add_box((0, 0, 1.41 * s), (0.17 * w, 0.22 * w, 0.04 * s), C.PERSON, T.CLOTH, shirt * 0.6)  # collar
+    b.add_box((0, 0, hip + 0.04 * s), (0.23 * w, 0.39 * w, 0.04 * s), C.PERSON, T.RUBBER, detail=True)  # belt
+    b.add_box((0, 0, 1.41 * s), (0.17 * w, 0.22 * w, 0.04 * s), C.PERSON, T.CLOTH, shirt * 0.6,
+              detail=True)  # collar
     if rng.random() < 0.4:  # a print on the shirt
         b.add_box((0.11 * w, 0, 1.1 * s), (0.012, 0.18 * w, 0.14 * s), C.PERSON, T.CLOTH,
-                  rng.uniform(0.1, 1.0, 3))
-    b.add_box((0, 0, 1.44 * s), (0.1 * s, 0.1 * s, 0.07 * s), C.PERSON, T.SKIN, skin)
+                  rng.uniform(0.1, 1.0, 3), detail=True)
+    b.add_box((0, 0, 1.44 * s), (0.1 * s, 0.1 * s, 0.07 * s), C.PERSON, T.SKIN, skin, detail=True)
     b.add_box((0.01 * s, 0, 1.5 * s), (0.19 * s, 0.16 * s, 0.22 * s), C.PERSON, T.SKIN, skin)
     b.add_box((-0.02 * s, 0, 1.6 * s), (0.18 * s, 0.17 * s, 0.13 * s), C.PERSON, T.HAIR,
-              rng.uniform(0.4, 1.6, 3) ** 0.5)
+              rng.uniform(0.4, 1.6, 3) ** 0.5, detail=True)
     if rng.random() < 0.3:
         b.add_box((-0.16 * w, 0, 1.0 * s), (0.12 * w, 0.3 * w, 0.38 * s), C.PERSON, T.CLOTH,
-                  rng.uniform(0.1, 0.9, 3))
+                  rng.uniform(0.1, 0.9, 3), detail=True)
     return b.build(WALK_CYCLE_M * s)
 
 
@@ -168,11 +176,11 @@ def cyclist_template(rng: np.random.Generator) -> Body:
     for side in (1.0, -1.0):
         b.add_box((0.0, side * 0.1, 0.25), (0.13, 0.12, hip - 0.25), C.RIDER, T.DENIM, (0.6, 0.6, 0.7),
                   swing=side, joint_xz=(-0.1, hip))
-        b.add_box((0.25, side * 0.24, 0.95), (0.45, 0.08, 0.08), C.RIDER, T.CLOTH, shirt)
+        b.add_box((0.25, side * 0.24, 0.95), (0.45, 0.08, 0.08), C.RIDER, T.CLOTH, shirt, detail=True)
     b.add_box((-0.1, 0, 0.9), (0.3, 0.32, 0.15), C.RIDER, T.DENIM, (0.6, 0.6, 0.7))
     b.add_box((0.0, 0, 1.05), (0.36, 0.4, 0.5), C.RIDER, T.STRIPES, shirt)
     b.add_box((0.1, 0, 1.58), (0.2, 0.17, 0.22), C.RIDER, T.SKIN, SKIN_TONES[rng.integers(len(SKIN_TONES))])
-    b.add_box((0.08, 0, 1.7), (0.26, 0.22, 0.1), C.RIDER, T.CLOTH, rng.uniform(0.2, 1.0, 3))
+    b.add_box((0.08, 0, 1.7), (0.26, 0.22, 0.1), C.RIDER, T.CLOTH, rng.uniform(0.2, 1.0, 3), detail=True)
     return b.build(PEDAL_CYCLE_M)
 
 
@@ -180,6 +188,9 @@ TEMPLATES = {AgentKind.PEDESTRIAN: person_template, AgentKind.CYCLIST: cyclist_t
              AgentKind.CAR: car_template}
 # an agent whose centre comes closer than this to the camera is left out (it would engulf it)
 CLEARANCE_M = {AgentKind.PEDESTRIAN: 0.45, AgentKind.CYCLIST: 0.9, AgentKind.CAR: 2.6}
+# beyond these distances a car's plates and lights, a person's hands, belt and hair are a few
+# pixels at 1280x960 or less: left out
+DETAIL_RADIUS_M = {AgentKind.PEDESTRIAN: 10.0, AgentKind.CYCLIST: 10.0, AgentKind.CAR: 20.0}
 
 
 def gait_amplitude(kind: AgentKind, speed_mps: float) -> float:
@@ -250,11 +261,13 @@ class AgentSet:
             "s0": np.array([a.s0_m for a in order]), "speed": np.array([a.speed_mps for a in order]),
             "base": np.array([a.base_height_m for a in order], np.float32),
             "clearance": np.array([CLEARANCE_M[a.kind] for a in order]),
+            "detail_radius": np.array([DETAIL_RADIUS_M[a.kind] for a in order]),
             "moving": np.array([a.moving for a in order], bool),
             "amplitude": np.array([gait_amplitude(a.kind, a.speed_mps) for a in order]),
             "cycle": np.array([a.template.cycle_m for a in order]),
             "phase": np.array([a.gait_phase_rad for a in order]),
             "swing": np.concatenate([a.template.swing for a in order] or [empty]),
+            "detail": np.concatenate([a.template.detail for a in order] or [np.zeros(0, bool)]),
             "pivot": np.concatenate([a.template.pivot_xz for a in order] or [empty.reshape(0, 2)]),
             "templates": templates, "owner": owner,
             "sphere_centres": np.array([_bounding_sphere(a.template.mesh)[0] for a in order]).reshape(-1, 3),
@@ -279,13 +292,16 @@ class AgentSet:
         return xy[[index[id(a)] for a in self.agents]]
 
     def _kept(self, t: float, near_xy, radius_m: float):
-        """Positions [A, 2], headings [A], arc lengths [A] and which agents are rendered [A]."""
+        """Positions [A, 2], headings [A], arc lengths [A], which agents are rendered [A] and
+        which of those with their details [A]."""
         xy, heading, s = self._poses(t)
         keep = np.ones(len(xy), bool)
+        detailed = keep
         if near_xy is not None:
             distance = np.hypot(*(xy - np.asarray(near_xy, np.float64)[None, :]).T)
             keep = (distance <= radius_m) & (distance >= self._arrays["clearance"])
-        return xy, heading, s, keep
+            detailed = distance <= self._arrays["detail_radius"]
+        return xy, heading, s, keep, detailed
 
     def bounding_spheres_at(self, t: float, near_xy=None, radius_m: float = np.inf):
         """Centres [K, 3] and radii [K] (world, metres) of spheres holding each agent that
@@ -293,7 +309,7 @@ class AgentSet:
         if not self.agents:
             return np.zeros((0, 3)), np.zeros(0)
         arrays = self._arrays
-        xy, heading, _, keep = self._kept(t, near_xy, radius_m)
+        xy, heading, _, keep, _ = self._kept(t, near_xy, radius_m)
         local = arrays["sphere_centres"][keep]
         c, s = np.cos(heading[keep]), np.sin(heading[keep])
         centres = np.stack([c * local[:, 0] - s * local[:, 1] + xy[keep, 0],
@@ -304,12 +320,12 @@ class AgentSet:
     def mesh_at(self, t: float, near_xy=None, radius_m: float = np.inf) -> AgentMesh:
         """The agents' triangles in the world at time t, limbs posed; with `near_xy` (the camera),
         only agents within `radius_m` of it and not so close that they would engulf it
-        (CLEARANCE_M)."""
+        (CLEARANCE_M), their details only within DETAIL_RADIUS_M."""
         if not self.agents:
             return AgentMesh(Mesh.concatenate([]), np.zeros(0, bool), np.zeros((0, 3), np.float32))
         arrays = self._arrays
-        xy, heading, arc, keep = self._kept(t, near_xy, radius_m)
-        selected = keep[arrays["owner"]]
+        xy, heading, arc, keep, detailed = self._kept(t, near_xy, radius_m)
+        selected = keep[arrays["owner"]] & (detailed[arrays["owner"]] | ~arrays["detail"])
         owner = arrays["owner"][selected]
         tm = arrays["templates"]
         local, n = _pose_limbs(tm.triangles[selected], tm.normals[selected], arrays["swing"][selected],

@@ -45,6 +45,11 @@ class Mesh:
     def __len__(self) -> int:
         return len(self.triangles)
 
+    def subset(self, keep: np.ndarray) -> Mesh:
+        """The triangles where `keep` [N] bool is True."""
+        return Mesh(self.triangles[keep], self.uv_m[keep], self.normals[keep], self.class_ids[keep],
+                    self.texture_ids[keep], self.tints[keep])
+
     def transformed(self, R: np.ndarray, t: np.ndarray) -> Mesh:
         """The mesh moved by x -> R x + t (texture coordinates stay attached)."""
         R = np.asarray(R, np.float32)

@@ -30,6 +30,7 @@ AGENT_RADIUS_M = 70.0  # agents farther than this are not rendered (a person the
 MIN_INCIDENCE = 0.25  # |cos| floor of the footprint estimate at grazing angles
 FLOW_GRID_PX = 8  # the exposure's image flow is computed every 8 px and interpolated between
 MIN_BLUR_PX = 0.5  # flows shorter than this leave the image as it is
+BLUR_TILE_PX = 128  # motion blur runs on the tiles where the image moves
 MAX_BLUR_STEPS = 4  # at most 2^4 samples along the flow (flows up to 16 px are smeared evenly)
 
 
@@ -165,6 +166,7 @@ class Renderer:
         self._level_offsets = atlas.level_offsets.astype(np.int32)
         self._texels_rgbx = _packed_texels(atlas)
         self._noise_bank: np.ndarray | None = None
+        self._pixel_grid: np.ndarray | None = None  # [H, W, 2] (column, row), made at the first blur
 
     @staticmethod
     def _vignette_gain(camera: Camera, mask: np.ndarray, strength: float) -> np.ndarray | None:
@@ -399,7 +401,10 @@ class Renderer:
         pixel = np.dtype((np.void, 3))
         image.view(pixel).ravel()[self._pixel_index] = rgb8.view(pixel).ravel()
         if flow is not None:
-            image = _motion_blur(image, flow)
+            if self._pixel_grid is None:
+                columns_rows = np.mgrid[0:H, 0:W][::-1].transpose(1, 2, 0)
+                self._pixel_grid = np.ascontiguousarray(columns_rows, np.float32)
+            image = _motion_blur(image, flow, self._pixel_grid)
         if self.blur_sigma > 0:
             image = cv2.GaussianBlur(image, (0, 0), self.blur_sigma)
             image *= self._valid_rgb  # 0 outside the valid area again (an order quicker than a mask)
@@ -413,25 +418,34 @@ class Renderer:
                             full_moving.reshape(H, W))
 
 
-def _motion_blur(image: np.ndarray, flow: np.ndarray) -> np.ndarray:
+def _motion_blur(image: np.ndarray, flow: np.ndarray, grid: np.ndarray) -> np.ndarray:
     """`image` [H, W, 3] averaged along `flow` [H, W, 2] (pixels over the exposure, centred on
-    each pixel). Built by halving: step k averages two copies shifted by -+flow / 2^(k+1), so
-    after k steps a pixel is the mean of 2^k samples along its flow; step k runs where the
-    flow is longer than 2^(k-1) px (the samples stay at most about 1 px apart, so an edge
-    smears instead of repeating), in the bounding box of those pixels. Applied after the sensor
-    noise, which it smooths a little where the image moves (one pass instead of two)."""
-    length = np.hypot(flow[..., 0], flow[..., 1])
+    each pixel); `grid` [H, W, 2] float32 holds each pixel's (column, row). Built by halving:
+    step k averages two copies shifted by -+flow / 2^(k+1), so after k steps a pixel is the mean
+    of 2^k samples along its flow; step k runs where the flow is longer than 2^(k-1) px (the
+    samples stay at most about 1 px apart, so an edge smears instead of repeating), tile by tile
+    (BLUR_TILE_PX). Applied after the sensor noise, which it smooths a little where the image
+    moves (one pass instead of two)."""
+    height, width = image.shape[:2]
+    tiles_y, tiles_x = -(-height // BLUR_TILE_PX), -(-width // BLUR_TILE_PX)
+    padded = np.zeros((tiles_y * BLUR_TILE_PX, tiles_x * BLUR_TILE_PX), np.float32)
+    # the longer component stands for the length (within a factor 1.42); reduced along the rows
+    # first, contiguous in memory (a reduction over the strided axes first is ten times slower)
+    np.maximum(np.abs(flow[..., 0]), np.abs(flow[..., 1]), out=padded[:height, :width])
+    longest = padded.reshape(tiles_y, BLUR_TILE_PX, tiles_x, BLUR_TILE_PX).max(axis=3).max(axis=1)
     blurred = image
     for step in range(1, MAX_BLUR_STEPS + 1):
-        needs = length >= max(MIN_BLUR_PX, 2.0 ** (step - 1))
-        rows, cols = np.flatnonzero(needs.any(axis=1)), np.flatnonzero(needs.any(axis=0))
-        if not len(rows):
+        tiles = np.argwhere(longest >= max(MIN_BLUR_PX, 2.0 ** (step - 1)))
+        if not len(tiles):
             break
-        y0, y1, x0, x1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
-        offset = flow[y0:y1, x0:x1] / np.float32(2 ** (step + 1))
-        ys, xs = np.mgrid[y0:y1, x0:x1].astype(np.float32)
-        copies = [cv2.remap(blurred, xs + sign * offset[..., 0], ys + sign * offset[..., 1], cv2.INTER_LINEAR,
-                            borderMode=cv2.BORDER_REFLECT) for sign in (-1.0, 1.0)]
-        blurred = blurred.copy()
-        blurred[y0:y1, x0:x1] = cv2.addWeighted(copies[0], 0.5, copies[1], 0.5, 0.0)
+        source, blurred = blurred, blurred.copy()
+        scale = np.float32(2.0 ** -(step + 1))
+        for ty, tx in tiles:
+            window = (slice(ty * BLUR_TILE_PX, (ty + 1) * BLUR_TILE_PX),
+                      slice(tx * BLUR_TILE_PX, (tx + 1) * BLUR_TILE_PX))
+            offset = flow[window] * scale
+            at = grid[window]
+            copies = [cv2.remap(source, at + offset, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT),
+                      cv2.remap(source, at - offset, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)]
+            blurred[window] = cv2.addWeighted(copies[0], 0.5, copies[1], 0.5, 0.0)
     return blurred

@@ -335,5 +335,6 @@ def _parked_cars(b: MeshBuilder, world: World, rng: np.random.Generator) -> None
                     x, y = start[0] + along[0] * d, start[1] + along[1] * d
                     yaw = np.arctan2(along[1], along[0]) + (np.pi if rng.random() < 0.5 else 0.0)
                     car = car_template(rng).mesh
-                    b.add_mesh(car.transformed(yaw_matrix(yaw), (x, y, 0.0)))
+                    upward = car.normals[:, 2] > -0.5  # a parked car's bottom faces are never seen
+                    b.add_mesh(car.subset(upward).transformed(yaw_matrix(yaw), (x, y, 0.0)))
                     d += 5.5 + rng.exponential(mean_gap)

@@ -5,6 +5,7 @@ import pytest
 
 from semvo.cli import main
 from semvo.io import Sequence, read_labels
+from semvo.io.motion import read_motion_mask
 
 
 @pytest.mark.slow
@@ -30,6 +31,12 @@ def test_simulate_writes_a_sequence_that_reads_back(tmp_path, capsys):
     assert view_labels.shape == (256, 512)
     classes = {c.name for c in sequence.classes}
     assert {"car", "person", "sky"} <= classes
+    moving = read_motion_mask(out / "motion" / "000001.png", (240, 320))
+    dynamic = np.isin(frame.semantics, [c.id for c in sequence.classes if c.dynamic])
+    assert moving.any() and np.all(dynamic[moving])  # only agents move (standing ones do not)
+    capsys.readouterr()
+    assert main(["info", str(out), "--check"]) == 0
+    assert "see moving agents (motion/" in capsys.readouterr().out
 
 
 def test_simulate_list(capsys):
