@@ -49,6 +49,8 @@ class Texture(IntEnum):
     DENIM = 24
     STRIPES = 25
     CHECKS = 26
+    DOOR = 27
+    SHOP_SIGN = 28
 
 
 # Foliage is self-similar: leaves, twigs, clumps and the gaps between them give a crown the same
@@ -63,7 +65,7 @@ TILE_METRES = {
     Texture.METAL: 2.0, Texture.SIGN: 1.0, Texture.CAR_PAINT: 4.0, Texture.GLASS: 4.0,
     Texture.CLOTH: 1.0, Texture.RUBBER: 1.0, Texture.ROOF: 8.0, Texture.CAR_LIGHT: 0.4,
     Texture.TAIL_LIGHT: 0.4, Texture.PLATE: 0.52, Texture.RIM: 0.4, Texture.SKIN: 1.0, Texture.HAIR: 1.0,
-    Texture.DENIM: 1.0, Texture.STRIPES: 1.0, Texture.CHECKS: 1.0,
+    Texture.DENIM: 1.0, Texture.STRIPES: 1.0, Texture.CHECKS: 1.0, Texture.DOOR: 2.4, Texture.SHOP_SIGN: 4.0,
 }
 
 
@@ -227,6 +229,23 @@ def _make(texture: Texture, rng: np.random.Generator) -> np.ndarray:
         img = _colour((200, 200, 200), 0.12 * fine + 0.1 * mid)
         img[(ys + xs) % 2 == 0] *= 0.45
         img[(np.arange(S)[:, None] % (S // 12) < 3) | (np.arange(S)[None, :] % (S // 12) < 3)] *= 0.5
+        return img
+    if texture is Texture.DOOR:  # a 1.2 x 2.3 m door (lower left of the 2.4 m tile): frame, glass, handle
+        img = _colour((120, 80, 50), 0.15 * fine + 0.1 * mid)
+        ys, xs = np.arange(S)[:, None] / S * 2.4, np.arange(S)[None, :] / S * 2.4  # row 0 at the bottom
+        pane = (np.abs(xs - 0.6) > 0.05) & (xs > 0.12) & (xs < 1.08)
+        img[pane & (ys > 1.2) & (ys < 2.15)] = np.float32([0.25, 0.3, 0.36])
+        img[pane & (ys > 0.15) & (ys < 1.05)] *= 0.7
+        img[(xs > 0.95) & (xs < 1.05) & (ys > 1.0) & (ys < 1.1)] = np.float32([0.8, 0.8, 0.75])
+        return img
+    if texture is Texture.SHOP_SIGN:  # a board with a border and a line of blocky letters
+        img = _colour((200, 200, 200), 0.05 * fine)
+        ys, xs = np.arange(S)[:, None] / S * 4.0, np.arange(S)[None, :] / S * 4.0
+        letters = (ys > 0.15) & (ys < 0.45) & ((xs * 5) % 1 < 0.6)
+        letters &= fractal_noise(rng, S, beta=0.0)[:1, :] > -0.6
+        img[letters] = np.float32([0.95, 0.95, 0.9])
+        border = np.broadcast_to((ys < 0.05) | ((ys > 0.55) & (ys < 0.6)), (S, S))
+        img[border] = np.float32([0.15, 0.15, 0.15])
         return img
     if texture is Texture.SKIN:
         return _colour((220, 175, 140), 0.08 * fine + 0.1 * coarse)

@@ -215,12 +215,28 @@ def _urban_lot(b: MeshBuilder, lot, rng: np.random.Generator) -> None:
             texture, tint = _facade(rng)
             b.add_box((cx, cy, SLAB_HEIGHT_M), (width, depth, height), np.arctan2(along[1], along[0]),
                       C.BUILDING, texture, tint, top_texture=T.ROOF)
+            _street_front(b, start, along, inward, d, width, setback, rng)
             d += width
             gap = rng.uniform(0, 8) if rng.random() < 0.4 else 0.0
             if gap > 2:
                 # Clipped to the lot's side: past its end the wall would cross the sidewalk.
                 _barrier(b, start, along, inward, d, min(gap, length - d), rng)
             d += gap
+
+
+def _street_front(b: MeshBuilder, start, along, inward, d: float, width: float, setback: float,
+                  rng: np.random.Generator) -> None:
+    """Doors and, on some buildings, shop signs above them, on the street face of the building
+    `width` long from distance `d` along a lot edge, `setback` behind it."""
+    yaw = np.arctan2(along[1], along[0])
+    for offset in np.arange(rng.uniform(1.5, 4.0), width - 1.5, rng.uniform(5.0, 9.0)):
+        x = start[0] + along[0] * (d + offset) + inward[0] * (setback - 0.03)
+        y = start[1] + along[1] * (d + offset) + inward[1] * (setback - 0.03)
+        b.add_box((x, y, SLAB_HEIGHT_M), (1.2, 0.06, 2.3), yaw, C.BUILDING, T.DOOR,
+                  (rng.uniform(0.6, 1.2), rng.uniform(0.6, 1.0), rng.uniform(0.5, 1.0)))
+        if rng.random() < 0.5:
+            b.add_box((x, y, SLAB_HEIGHT_M + 2.7), (rng.uniform(2.0, 4.0), 0.1, 0.6), yaw, C.BUILDING,
+                      T.SHOP_SIGN, rng.uniform(0.3, 1.1, 3))
 
 
 def _barrier(b: MeshBuilder, start, along, inward, d: float, length: float, rng: np.random.Generator,
