@@ -267,7 +267,9 @@ class AgentSet:
             "cycle": np.array([a.template.cycle_m for a in order]),
             "phase": np.array([a.gait_phase_rad for a in order]),
             "swing": np.concatenate([a.template.swing for a in order] or [empty]),
-            "detail": np.concatenate([a.template.detail for a in order] or [np.zeros(0, bool)]),
+            # beyond the detail radius a person keeps only its parts' sides: the caps (tops and
+            # bottoms of legs, arms, torso) are a pixel or less there
+            "far_hidden": np.concatenate([_far_hidden(a) for a in order] or [np.zeros(0, bool)]),
             "pivot": np.concatenate([a.template.pivot_xz for a in order] or [empty.reshape(0, 2)]),
             "templates": templates, "owner": owner,
             "sphere_centres": np.array([_bounding_sphere(a.template.mesh)[0] for a in order]).reshape(-1, 3),
@@ -320,12 +322,12 @@ class AgentSet:
     def mesh_at(self, t: float, near_xy=None, radius_m: float = np.inf) -> AgentMesh:
         """The agents' triangles in the world at time t, limbs posed; with `near_xy` (the camera),
         only agents within `radius_m` of it and not so close that they would engulf it
-        (CLEARANCE_M), their details only within DETAIL_RADIUS_M."""
+        (CLEARANCE_M), their details (and people's part caps) only within DETAIL_RADIUS_M."""
         if not self.agents:
             return AgentMesh(Mesh.concatenate([]), np.zeros(0, bool), np.zeros((0, 3), np.float32))
         arrays = self._arrays
         xy, heading, arc, keep, detailed = self._kept(t, near_xy, radius_m)
-        selected = keep[arrays["owner"]] & (detailed[arrays["owner"]] | ~arrays["detail"])
+        selected = keep[arrays["owner"]] & (detailed[arrays["owner"]] | ~arrays["far_hidden"])
         owner = arrays["owner"][selected]
         tm = arrays["templates"]
         local, n = _pose_limbs(tm.triangles[selected], tm.normals[selected], arrays["swing"][selected],
@@ -344,6 +346,15 @@ class AgentSet:
         speed = arrays["speed"][owner].astype(np.float32)
         velocity = np.stack([speed * c, speed * s, np.zeros_like(speed)], axis=1)
         return AgentMesh(mesh, arrays["moving"][owner], velocity)
+
+
+def _far_hidden(agent: Agent) -> np.ndarray:
+    """[N] bool, the template triangles left out beyond the detail radius: the details, and for
+    people and riders the caps of their parts (tops and bottoms, a pixel or less there)."""
+    body = agent.template
+    if agent.kind is AgentKind.CAR:
+        return body.detail
+    return body.detail | (np.abs(body.mesh.normals[:, 2]) > 0.5)
 
 
 def _pose_limbs(triangles: np.ndarray, normals: np.ndarray, swing: np.ndarray, pivot_xz: np.ndarray,
