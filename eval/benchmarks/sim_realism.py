@@ -228,8 +228,9 @@ def moving_table(seeds, frames: int) -> None:
         runs = [moving_shares(scenario.name, seed, frames) for seed in seeds]
         mean = np.mean([r["mean"] for r in runs])
         p10 = np.mean([r["p10"] for r in runs])
-        coverage = np.nanmean([r["coverage"] for r in runs])
-        print(f"| {scenario.name} | {100 * mean:.1f}% | {100 * p10:.1f}% | {100 * coverage:.1f}% |")
+        coverages = [r["coverage"] for r in runs if np.isfinite(r["coverage"])]
+        coverage = f"{100 * np.mean(coverages):.1f}%" if coverages else "no label changes"
+        print(f"| {scenario.name} | {100 * mean:.1f}% | {100 * p10:.1f}% | {coverage} |")
 
 
 def main() -> None:
