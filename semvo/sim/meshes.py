@@ -107,10 +107,6 @@ class MeshBuilder:
         self._tris, self._uvs, self._normals = [], [], []
         self._classes, self._textures, self._tints = [], [], []
 
-    def __len__(self) -> int:
-        """Triangles added so far."""
-        return sum(len(tris) for tris in self._tris)
-
     def _add(self, tris: np.ndarray, uvs: np.ndarray, normals: np.ndarray, class_id: int,
              texture: Texture, tint) -> None:
         n = len(tris)
