@@ -27,6 +27,7 @@ def info(args: argparse.Namespace, quiet: bool = False) -> int:
     from tqdm import tqdm
 
     from semvo.io import Sequence
+    from semvo.io.motion import moving_share
 
     sequence = Sequence(args.sequence)
     camera = sequence.camera
@@ -65,6 +66,10 @@ def info(args: argparse.Namespace, quiet: bool = False) -> int:
         print(f"all {len(sequence)} frames read without error")
         if label_counts.any():
             print(_label_summary(label_counts, sequence.classes))
+        share = moving_share(sequence)
+        if share is not None:
+            print(f"moving:       {100 * share.mean:.1f}% of the valid pixels see moving agents (motion/, "
+                  f"mean of the frames; 10th percentile {100 * share.p10:.1f}%, max {100 * share.max:.1f}%)")
     return 0
 
 
