@@ -120,6 +120,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="weights, data order and augmentation seed")
     parser.add_argument("--no-bf16", action="store_true", help="train in float32 (default: bf16 autocast)")
+    parser.add_argument(
+        "--channels-last", action="store_true", help="NHWC memory layout (often quicker on the CPU)"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -282,6 +285,8 @@ class Run:
         per_epoch = plan.steps_per_epoch
         last_save = time.perf_counter()
         self.network.train()
+        layout = torch.channels_last if args.channels_last else torch.contiguous_format
+        self.network.to(memory_format=layout)
         bar = tqdm(
             total=plan.total_steps,
             initial=self.step,
@@ -301,6 +306,7 @@ class Run:
             )
             start = time.perf_counter()
             for images, labels in loader:
+                images = images.contiguous(memory_format=layout)
                 lr = learning_rate(s["lr"], s["schedule"], plan.progress(self.step, self.elapsed_s))
                 for group in self.optimizer.param_groups:
                     group["lr"] = lr
