@@ -31,35 +31,24 @@ def join_segments(x: torch.Tensor, segments: int) -> torch.Tensor:
     return x.permute(0, 2, 3, 1, 4).reshape(stacked // segments, channels, height, segments * width)
 
 
-def cross_segment_pad(
-    x: torch.Tensor, segments: int, rows: int, columns: int, row_value: float = 0.0
-) -> torch.Tensor:
+def cross_segment_pad(x: torch.Tensor, segments: int, rows: int, columns: int) -> torch.Tensor:
     """Pad stacked segments [B * N, C, H, w] to [B * N, C, H + 2 rows, w + 2 columns].
 
-    Columns come from the neighbouring segments of the same image (ring-wise); rows are filled with
-    `row_value`. segments=1 is circular padding of each image.
+    Columns come from the neighbouring segments of the same image (ring-wise); rows are zeros.
+    segments=1 is circular padding of each image.
     """
     if columns:
         if columns > x.shape[-1]:
             raise ValueError(f"cannot pad {columns} columns from segments {x.shape[-1]} wide")
         stacked, channels, height, width = x.shape
         ring = x.reshape(stacked // segments, segments, channels, height, width)
-        left = ring.roll(1, dims=1)[..., width - columns :]
-        right = ring.roll(-1, dims=1)[..., :columns]
+        # slice first, then pick the neighbours: only the padding columns are copied
+        left = ring[..., width - columns :][:, [(k - 1) % segments for k in range(segments)]]
+        right = ring[..., :columns][:, [(k + 1) % segments for k in range(segments)]]
         x = torch.cat([left, ring, right], dim=-1).reshape(stacked, channels, height, width + 2 * columns)
     if rows:
-        x = F.pad(x, (0, 0, rows, rows), value=row_value)
+        x = F.pad(x, (0, 0, rows, rows))
     return x
-
-
-def pad_sides(
-    x: torch.Tensor, segments: int | None, rows: int, columns: int, value: float = 0.0
-) -> torch.Tensor:
-    """Pad [B', C, H, w] by `rows` and `columns` on each side: from the neighbouring segments when
-    `segments` is a number (see `cross_segment_pad`), with `value` everywhere when it is None."""
-    if segments is None:
-        return F.pad(x, (columns, columns, rows, rows), value=value)
-    return cross_segment_pad(x, segments, rows, columns, value)
 
 
 class PaddedConv2d(nn.Conv2d):
@@ -78,12 +67,18 @@ class PaddedConv2d(nn.Conv2d):
         bias: bool = False,
         segments: int | None = None,
     ):
-        super().__init__(in_channels, out_channels, kernel_size, stride=stride, padding=0, bias=bias)
+        side = kernel_size // 2
+        # the convolution zero-pads the rows itself (and the columns too, without segments); only the
+        # columns from the neighbours are copied in
+        padding = (side, side) if segments is None else (side, 0)
+        super().__init__(in_channels, out_channels, kernel_size, stride=stride, padding=padding, bias=bias)
         self.segments = segments
-        self.side = kernel_size // 2
+        self.side = side
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return super().forward(pad_sides(x, self.segments, self.side, self.side))
+        if self.segments is not None and self.side:
+            x = cross_segment_pad(x, self.segments, 0, self.side)
+        return super().forward(x)
 
 
 def resize(x: torch.Tensor, size: tuple[int, int], ring: bool) -> torch.Tensor:

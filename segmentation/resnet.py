@@ -10,7 +10,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from segmentation.padding import PaddedConv2d, pad_sides
+from segmentation.padding import PaddedConv2d, cross_segment_pad
 
 STAGE_CHANNELS = (64, 128, 256, 512)
 
@@ -78,8 +78,10 @@ class ResNet18(nn.Module):
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
         stem = F.relu(self.bn1(self.conv1(x)), inplace=True)
-        # after the ReLU every value is >= 0, so zero rows pad the max-pool as -inf would
-        x = F.max_pool2d(pad_sides(stem, self.segments, 1, 1), 3, 2)
+        if self.segments is None:
+            x = F.max_pool2d(stem, 3, 2, padding=1)
+        else:
+            x = F.max_pool2d(cross_segment_pad(stem, self.segments, 0, 1), 3, 2, padding=(1, 0))
         features = []
         for stage in self.stages:
             for block in stage:
