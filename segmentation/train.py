@@ -244,6 +244,11 @@ class Run:
         self.train_samples = [x for spec in s["train"] for x in open_source(spec, "train", self.classes)]
         self.val_samples = [x for spec in s["val"] for x in open_source(spec, "val", self.classes)]
         crop = parse_size(s["crop"])
+        unit = models.STRIDE * s["segments"]
+        if (s["segments"] > 1 or s["ring"]) and crop[1] % unit:
+            raise SegmentationError(
+                f"--crop {s['crop']}: with {s['segments']} segments the width must be a multiple of {unit}"
+            )
         augmentation = Augmentation(crop) if s["augment"] == "dspass" else plain_augmentation(crop)
         self.dataset = TrainingSet(self.train_samples, augmentation, s["seed"])
         if len(self.dataset) < s["batch"]:
