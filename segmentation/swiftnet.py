@@ -49,12 +49,22 @@ class SqueezeExcitation(nn.Module):
         return x * weights
 
 
+def grid_columns(target: float, width: int, ring: bool) -> int:
+    """Columns of an SPP grid over `width` feature columns, near `target`. On a ring the cells must
+    all be equally wide (a divisor of the width), or rolling the panorama would move their borders."""
+    if not ring:
+        return min(width, max(1, round(target)))
+    divisors = [d for d in range(1, width + 1) if width % d == 0]
+    return min(divisors, key=lambda d: (abs(d - target), -d))
+
+
 class SpatialPyramidPooling(nn.Module):
     """SwiftNet's SPP: [B, 512, h, w] -> [B, 128, h, w].
 
-    Bottleneck 512 -> 128; each level average-pools it to a grid of g rows and g * w / h columns
+    Bottleneck 512 -> 128; each level average-pools it to a grid of g rows and about g * w / h columns
     (the grid follows the aspect ratio, so on a 4:1 panorama a cell covers as much of the view as on a
-    segment), reduces to 42 channels and resizes back; the 128 + 3 x 42 channels fuse to 128.
+    segment; see `grid_columns`), reduces to 42 channels and resizes back; the 128 + 3 x 42 channels
+    fuse to 128.
     """
 
     def __init__(self, in_channels: int, ring: bool):
@@ -74,7 +84,7 @@ class SpatialPyramidPooling(nn.Module):
         pyramid = [x]
         for grid, level in zip(SPP_GRIDS, self.levels, strict=True):
             rows = min(grid, height)
-            columns = min(width, max(1, round(grid * width / height)))
+            columns = grid_columns(grid * width / height, width, self.ring)
             pooled = level(F.adaptive_avg_pool2d(x, (rows, columns)))
             pyramid.append(resize(pooled, (height, width), self.ring))
         return self.fuse(torch.cat(pyramid, dim=1))

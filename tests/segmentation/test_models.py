@@ -5,6 +5,7 @@ import torch
 
 from segmentation import models
 from segmentation.padding import resize
+from segmentation.swiftnet import grid_columns
 
 
 def test_registry_lists_the_networks():
@@ -54,12 +55,12 @@ def smooth_panorama(height: int, width: int) -> torch.Tensor:
     return resize(coarse, (height, width), ring=True).clamp(0, 1)
 
 
-def roll_agreement(ring: bool, width: int) -> tuple[float, torch.Tensor]:
+def roll_agreement(ring: bool, width: int, height: int = 64) -> tuple[float, torch.Tensor]:
     """Share of pixels whose class is the same when the panorama is rolled by one of 4 segments
     (random weights), and the prediction [1, H, W]."""
     torch.manual_seed(0)
     network = models.build("swaftnet", 6, segments=4, ring=ring).eval()
-    panorama = smooth_panorama(64, width)
+    panorama = smooth_panorama(height, width)
     with torch.no_grad():
         predicted = network(panorama).argmax(1)
         rolled = network(panorama.roll(width // 4, -1)).argmax(1)
@@ -72,9 +73,23 @@ def test_rolling_a_panorama_by_one_segment_rolls_the_prediction():
     assert predicted.unique().numel() > 1  # not a constant prediction, which would agree trivially
 
 
+def test_the_ring_prediction_rolls_exactly_even_where_the_spp_grid_would_be_uneven():
+    # 96 rows: 3 x 16 feature cells, where the aspect ratio asks for an SPP grid of 11 columns; the
+    # ring takes 8, a divisor, so that no cell border moves with the roll (11 gave 99.7% here)
+    agreement, _ = roll_agreement(ring=True, width=512, height=96)
+    assert agreement == 1.0
+
+
 @pytest.mark.slow
 def test_without_the_ring_decoder_only_a_seam_disagrees():
     # the paper's setting: cross-segment padding in the encoder, zero padding in the decoder, whose
     # borders move with the roll (measured: 96.8% agree at 512 columns, 98.7% at 1024)
     agreement, _ = roll_agreement(ring=False, width=1024)
     assert 0.97 <= agreement < 1.0
+
+
+def test_spp_grid_columns_divide_the_width_on_a_ring():
+    assert grid_columns(23.3, 32, ring=True) == 16
+    assert grid_columns(11.0, 16, ring=True) == 8
+    assert grid_columns(11.0, 16, ring=False) == 11
+    assert grid_columns(40.0, 16, ring=False) == 16
