@@ -9,6 +9,7 @@ where there are several) with per-class IoU; the run folders stay in --out.
 
     python eval/benchmarks/segmentation_race.py --minutes 10 --threads 1 --out runs/race
     python eval/benchmarks/segmentation_race.py --models swiftnet swaftnet --steps 100 --out runs/steps
+    python eval/benchmarks/segmentation_race.py --minutes 10 --seeds 0 1 --collect runs/race runs/race-seed1
 """
 
 from __future__ import annotations
@@ -93,6 +94,21 @@ def run_all(args: argparse.Namespace) -> dict[tuple[str, int], dict]:
     return results
 
 
+def collect(args: argparse.Namespace) -> dict[tuple[str, int], dict]:
+    """The metrics.json of each (model, seed) run found in the --collect folders."""
+    results = {}
+    for folder in args.collect:
+        for model in args.models:
+            for seed in args.seeds:
+                path = folder / f"{model}-seed{seed}" / "metrics.json"
+                if path.is_file():
+                    results[model, seed] = json.loads(path.read_text())
+    missing = [f"{m} seed {s}" for m in args.models for s in args.seeds if (m, s) not in results]
+    if missing:
+        sys.exit(f"no finished run of {', '.join(missing)} in {', '.join(map(str, args.collect))}")
+    return results
+
+
 def spread(values: list[float], scale: float = 1.0, digits: int = 1) -> str:
     """'mean' or 'mean +- std' of the values times `scale`."""
     scaled = [scale * v for v in values]
@@ -100,13 +116,13 @@ def spread(values: list[float], scale: float = 1.0, digits: int = 1) -> str:
     return text + (f" ± {statistics.stdev(scaled):.{digits}f}" if len(scaled) > 1 else "")
 
 
-def report(results: dict[tuple[str, int], dict], args: argparse.Namespace, load_before: float) -> str:
+def report(results: dict[tuple[str, int], dict], args: argparse.Namespace, load_before: float | None) -> str:
     budget = f"{args.minutes} min of training" if args.minutes else f"{args.steps} steps"
     lines = [
         f"CamVid train -> val (101 images), 11 classes, void ignored; budget {budget} per run, "
         f"{args.threads} thread(s), seeds {', '.join(map(str, args.seeds))}, augmentation {args.augment}, "
         f"{'one at a time' if args.one_at_a_time else 'side by side'}; "
-        f"load average before: {load_before:.2f}",
+        + (f"load average before: {load_before:.2f}" if load_before is not None else "collected runs"),
         "",
         "| network | val mIoU % | images seen | epochs | steps | training images/s | pixel acc % |",
         "|---|---|---|---|---|---|---|",
@@ -150,8 +166,20 @@ def main() -> int:
     )
     parser.add_argument("--channels-last", action="store_true", help="train in NHWC layout")
     parser.add_argument("--one-at-a-time", action="store_true", help="run the trainings one after another")
-    parser.add_argument("--out", type=Path, required=True, help="folder for the runs (must not exist)")
+    parser.add_argument("--out", type=Path, help="folder for the runs (must not exist)")
+    parser.add_argument(
+        "--collect",
+        nargs="+",
+        type=Path,
+        metavar="DIR",
+        help="train nothing: tabulate the finished MODEL-seedN runs of these earlier --out folders",
+    )
     args = parser.parse_args()
+    if args.collect:
+        print(report(collect(args), args, None))
+        return 0
+    if args.out is None:
+        sys.exit("give --out (or --collect)")
     if not args.camvid.is_dir():
         sys.exit(f"{args.camvid}: no such folder (CamVid: give --camvid)")
     args.out.mkdir(parents=True, exist_ok=False)
