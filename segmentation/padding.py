@@ -91,8 +91,8 @@ def resize(x: torch.Tensor, size: tuple[int, int], ring: bool) -> torch.Tensor:
     if not ring:
         return F.interpolate(x, size=size, mode="bilinear", align_corners=False)
     height, width = size
-    scale = width / x.shape[-1]
-    margin = max(1, round(scale))
+    # integer arithmetic only: torch.compile's inductor fails on float scalars taken from shapes
+    margin = max(1, width // x.shape[-1])
     padded = F.pad(x, (1, 1, 0, 0), mode="circular")
     wide = F.interpolate(padded, size=(height, width + 2 * margin), mode="bilinear", align_corners=False)
     return wide[..., margin : margin + width]
