@@ -44,7 +44,9 @@ def network_for(name: str, segments: int, ring: bool, variant: str) -> torch.nn.
     if variant in ("fused", "compiled"):
         fuse_batch_norms(network)
     if variant == "compiled":
-        network = torch.compile(network)
+        # static shapes: each case compiles for its own size (inductor failed on the dynamic-shape
+        # recompile that the second size triggered)
+        network = torch.compile(network, dynamic=False)
     return network
 
 
@@ -65,8 +67,13 @@ def main() -> int:
             network = network_for(name, segments, ring, variant)
             layout = torch.contiguous_format if variant == "plain" else torch.channels_last
             image = torch.rand(1, 3, size[1], size[0]).contiguous(memory_format=layout)
-            with torch.no_grad():
-                network(image)  # warm-up (and compilation)
+            try:
+                with torch.no_grad():
+                    network(image)  # warm-up (and compilation)
+            except torch._dynamo.exc.BackendCompilerFailed as error:
+                case = f"{name} {size[0]}x{size[1]}, {segments} segment(s), ring={ring}"
+                print(f"{case}: torch.compile failed ({error.inner_exception!r})")
+                continue
             cases[name, size, segments, ring, variant] = (network, image, [])
     load_before = os.getloadavg()[0]
     with torch.no_grad():
@@ -84,9 +91,10 @@ def main() -> int:
     for name, size, segments, ring in CASES:
         if name not in args.models:
             continue
-        rates = [1.0 / statistics.median(cases[name, size, segments, ring, v][2]) for v in variants]
+        timings = [cases.get((name, size, segments, ring, v)) for v in variants]
+        rates = [f"{1.0 / statistics.median(t[2]):.2f}" if t else "failed" for t in timings]
         setting = f"{segments} segment{'s' if segments > 1 else ''}, {'ring' if ring else 'zero padding'}"
-        print(f"| {name} ({setting}) | {size[0]}x{size[1]} | " + " | ".join(f"{r:.2f}" for r in rates) + " |")
+        print(f"| {name} ({setting}) | {size[0]}x{size[1]} | " + " | ".join(rates) + " |")
     return 0
 
 
