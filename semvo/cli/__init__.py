@@ -12,7 +12,7 @@ import os
 import sys
 
 from semvo import __version__
-from semvo.cli import camera, convert, evaluate, info, runs, simulate
+from semvo.cli import camera, convert, evaluate, info, runs, segment, simulate
 from semvo.cli.common import Commands, Handler, quiet_parent
 from semvo.errors import SemvoError, describe_error
 
@@ -31,7 +31,7 @@ examples:
   semvo unfold frame.png --calib calib.yaml -o panorama.png --width 2048
   semvo fold panorama.png --calib calib.yaml -o annular.png"""
 
-FAMILIES = (info, camera, simulate, runs, convert, evaluate)
+FAMILIES = (info, camera, simulate, runs, convert, evaluate, segment)
 """The modules of the command families, in the order `semvo --help` lists their commands."""
 
 
