@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 
 from eval.errors import EvalError
+from eval.files import write_text_atomically
 
 SETTING_KEYS = ("est_path", "gt_path", "align", "rpe_delta", "rpe_pairs", "time_unit")
 """Keys describing how the metrics were computed; shown above the table."""
@@ -68,6 +69,6 @@ def write_metrics_json(metrics: dict, path: str | Path) -> None:
     """Write ``metrics`` to ``path`` as indented JSON (``None`` -> null; NaN is refused)."""
     path = Path(path)
     try:
-        path.write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+        write_text_atomically(path, json.dumps(metrics, indent=2, allow_nan=False) + "\n")
     except OSError as error:
         raise EvalError(f"{path}: cannot write the metrics: {error.strerror}") from error

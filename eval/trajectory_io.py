@@ -24,6 +24,7 @@ from evo.core.trajectory import PoseTrajectory3D
 from scipy.spatial.transform import Rotation
 
 from eval.errors import EvalError
+from eval.files import write_text_atomically
 
 FORMAT_KEY = "format"
 """Key of ``PoseTrajectory3D.meta`` that holds the ``TrajectoryFormat`` a trajectory was read from."""
@@ -89,12 +90,13 @@ def format_tum_line(timestamp: float, T_world_cam: np.ndarray) -> str:
 
 def write_tum(path: str | Path, timestamps: np.ndarray, poses_T_world_cam: np.ndarray) -> None:
     """Write timestamps [N] (s) and poses ``T_world_cam`` [N, 4, 4] as a TUM file, one
-    :func:`format_tum_line` each; an ``OSError`` when the file system refuses."""
+    :func:`format_tum_line` each, replacing the file in one step (``write_text_atomically``); an
+    ``OSError`` naming the file when the file system refuses."""
     timestamps = np.asarray(timestamps, dtype=np.float64).reshape(-1)
     poses_T_world_cam = np.asarray(poses_T_world_cam, dtype=np.float64).reshape(-1, 4, 4)
     pairs = zip(timestamps, poses_T_world_cam, strict=True)
     lines = [format_tum_line(t, T_world_cam) for t, T_world_cam in pairs]
-    Path(path).write_text("\n".join(lines) + ("\n" if lines else ""))
+    write_text_atomically(path, "\n".join(lines) + ("\n" if lines else ""))
 
 
 def _read_table(path: Path, fmt: TrajectoryFormat | None) -> tuple[TrajectoryFormat, list[int], np.ndarray]:

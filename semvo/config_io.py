@@ -10,6 +10,7 @@ from pathlib import Path
 
 import yaml
 
+from eval.files import write_text_atomically
 from semvo.errors import SemvoError
 from semvo.yaml_io import read_yaml
 
@@ -119,4 +120,4 @@ def load_overrides(path: str | Path) -> dict:
 
 
 def save(config, path: str | Path, header: str = "") -> None:
-    Path(path).write_text(header + yaml.safe_dump(to_dict(config), sort_keys=False))
+    write_text_atomically(path, header + yaml.safe_dump(to_dict(config), sort_keys=False))

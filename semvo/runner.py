@@ -15,6 +15,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from eval.files import write_text_atomically
 from eval.trajectory_io import write_tum
 from semvo import __version__
 from semvo.backend.solver import InlineSolver, ProcessSolver
@@ -86,7 +87,7 @@ class RunFolder:
         write_tum(self.path / "keyframes.txt", result.keyframe_timestamps, result.keyframe_poses_T_world_cam)
 
     def write_summary(self, summary: dict) -> None:
-        (self.path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        write_text_atomically(self.path / "summary.json", json.dumps(summary, indent=2) + "\n")
 
     def close(self) -> None:
         self._stats_file.close()

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from eval.compare_report import format_compare_report
+from eval.files import write_text_atomically
 from eval.results_report import format_results
 from eval.suite import averaged_over_seeds, mean_over_sequences, run_figures
 from semvo.config import GATE_PARTS, OdometryConfig, SemanticsMode, make_config, with_semantics
@@ -178,10 +179,11 @@ def compare(
             plot_speed_profiles(estimates, out_dir / "plots", name)
             plotted[name] = ["speed"]
     means = mean_over_sequences(results, list(VARIANTS))
-    (out_dir / "metrics.json").write_text(json.dumps({"sequences": results, "mean": means}, indent=2) + "\n")
+    metrics = {"sequences": results, "mean": means}
+    write_text_atomically(out_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     report = format_compare_report(results, means, mode.value, plotted, list(VARIANTS))
-    (out_dir / "report.md").write_text(report)
-    return {"sequences": results, "mean": means}
+    write_text_atomically(out_dir / "report.md", report)
+    return metrics
 
 
 def _is_run_folder(path: Path) -> bool:
@@ -302,7 +304,7 @@ def bench(
             for run in run_suite(entries, make_config(), ransac_seeds, runs_root, quiet)]
     text = format_results(rows, list(VARIANTS))
     try:
-        results_path.write_text(text)
+        write_text_atomically(results_path, text)
     except OSError as exc:
         raise OutputError(f"{results_path}: cannot write the results ({exc.strerror}); every run's "
                           f"summary.json is kept under {runs_root}") from exc

@@ -205,3 +205,29 @@ def test_the_evaluation_behind_the_summary_is_kept(sequence, tmp_path):
     assert result.summary == json.loads((tmp_path / "run" / "summary.json").read_text())
     assert result.summary["ape_trans_rmse_pct"] == result.metrics["ape_trans_rmse_pct"]
     assert "jerk_rms" in result.metrics and "jerk_rms" not in result.summary
+
+
+def test_a_full_disk_is_one_line_naming_the_file_and_leaves_no_empty_summary(sequence, tmp_path, monkeypatch,
+                                                                               capsys):
+    """The disk fills up when summary.json is written: one line naming it, exit 1, and no
+    summary.json of 0 bytes (nor a temporary file) in the run folder."""
+    import errno
+
+    from semvo.cli import main
+
+    real_fsync = os.fsync
+
+    def full_at_the_summary(fd):
+        if "summary.json" in os.readlink(f"/proc/self/fd/{fd}"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", full_at_the_summary)
+    run = tmp_path / "run"
+    assert main(["run", str(sequence), "--out", str(run), "--max-frames", "10", "-q"]) == 1
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and f"{run / 'summary.json'}: No space left on device" in error
+    assert not (run / "summary.json").exists()
+    assert sorted(entry.name for entry in run.iterdir()) == [
+        "config.yaml", "keyframes.txt", "stats.csv", "trajectory.txt"]
+
