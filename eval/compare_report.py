@@ -22,7 +22,8 @@ def format_compare_report(
     variants: list[str],
 ) -> str:
     """report.md of `semvo compare`. `results`: {sequence: {variant: figures averaged over seeds}}
-    (``eval.suite.averaged_over_seeds``); `means`: {variant: mean figures} over the sequences;
+    (``eval.suite.averaged_over_seeds``; a run that could not be evaluated has n/a figures and
+    its reason in `evaluation_error`); `means`: {variant: mean figures} over the sequences;
     `semantics_source`: where the gated runs' labels came from (gt, files, swaftnet);
     `plotted`: {sequence: the kinds of plots written for it}; `variants`: the report order, the
     reference (gate off) first."""
@@ -62,7 +63,7 @@ def format_compare_report(
     lines.append("")
     reference = variants[0]
     for name, runs in results.items():
-        lines += [f"## {name}", ""] + _table(runs, reference) + [""]
+        lines += [f"## {name}", ""] + _table(runs, reference) + [""] + _unevaluated(runs)
         if plotted.get(name):
             lines += [" ".join(f"![{kind}](plots/{name}_{kind}.png)" for kind in plotted[name]), ""]
     if len(results) >= 2:
@@ -91,6 +92,17 @@ def _table(runs: dict[str, dict], reference: str) -> list[str]:
             )
         lines += _chance_rows(runs[reference], reference, columns)
     return lines
+
+
+def _unevaluated(runs: dict[str, dict]) -> list[str]:
+    """A line for each run that eval could not evaluate (its figures are n/a), with the reason."""
+    lines = [
+        f"- Not evaluated: `{variant}` seed {seed}: {figures['evaluation_error']}"
+        for variant, metrics in runs.items()
+        for seed, figures in metrics.get("runs", {}).items()
+        if figures.get("evaluation_error")
+    ]
+    return [*lines, ""] if lines else []
 
 
 def _chance_rows(reference_runs: dict, reference: str, columns: list[tuple[str, str, str]]) -> list[str]:

@@ -2,19 +2,24 @@
 
 RUN_DIR holds config.yaml (written first), stats.csv (a row per frame, flushed as it goes),
 trajectory.txt and keyframes.txt (TUM, T_world_cam), summary.json. When the run fails halfway,
-the poses estimated so far are still written and summary.json says why it stopped.
+the poses estimated so far are still written and summary.json says why it stopped. The run's
+results are written before the evaluation against the ground truth: an evaluation that fails
+(`eval` raises EvalError) leaves the run as it is, with the reason in summary.json's
+`evaluation_error`.
 """
 
 from __future__ import annotations
 
 import csv
 import json
+import logging
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from tqdm import tqdm
 
+from eval.errors import EvalError
 from eval.files import write_text_atomically
 from eval.trajectory_io import write_tum
 from semvo import __version__
@@ -29,6 +34,8 @@ from semvo.odometry import FrameStats, Odometry, OdometryResult
 from semvo.semantics_source import label_reader
 
 STATS_COLUMNS = [name for name in FrameStats.__dataclass_fields__]
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -125,8 +132,11 @@ class RunResult:
     summary: dict
     """summary.json's figures."""
     metrics: dict | None
-    """``evaluate_run``'s figures against the sequence's ground truth; None without ground truth
-    or with fewer than 3 tracked frames (then the summary's accuracy figures are None)."""
+    """``evaluate_run``'s figures against the sequence's ground truth; None without ground truth,
+    with fewer than 3 tracked frames, or when the evaluation failed (then the summary's accuracy
+    figures are None)."""
+    evaluation_error: str | None = None
+    """Why the evaluation against the ground truth failed (e.g. no time in common), else None."""
 
 
 def _accuracy_against_groundtruth(run_dir: Path, sequence: Sequence, tracked_frames: int) -> dict | None:
@@ -233,15 +243,25 @@ def run_and_evaluate(
     }
     if error is not None:
         summary["error"] = f"{type(error).__name__}: {error}"
-    metrics = _accuracy_against_groundtruth(run_dir, sequence, len(result.timestamps))
+    # The run's own results first: whatever the evaluation meets, they are in the folder.
+    folder.write_summary(summary)
+    evaluation_error = None
+    try:
+        metrics = _accuracy_against_groundtruth(run_dir, sequence, len(result.timestamps))
+    except EvalError as exc:  # e.g. ground truth on another clock: the run stands, unevaluated
+        metrics, evaluation_error = None, str(exc)
+        log.warning(f"{run_dir}: the run is kept, but its evaluation failed: {exc}")
     if metrics is not None:
         summary.update({key: metrics.get(key) for key in SUMMARY_ACCURACY_KEYS})
     elif sequence.groundtruth is not None:
         summary.update({"ape_trans_rmse_pct": None, "rpe_trans_rmse": None})
-    folder.write_summary(summary)
+    if evaluation_error is not None:
+        summary["evaluation_error"] = evaluation_error
+    if sequence.groundtruth is not None:
+        folder.write_summary(summary)
     if isinstance(error, SemvoError | OSError):
         raise RunFailed(run_dir, error) from error
     if error is not None:
         raise error
-    return RunResult(summary, metrics)
+    return RunResult(summary, metrics, evaluation_error)
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from eval.compare_report import format_compare_report
+from eval.errors import EvalError
 from eval.files import write_text_atomically
 from eval.results_report import format_results
 from eval.suite import averaged_over_seeds, mean_over_sequences, run_figures
@@ -166,7 +167,7 @@ def compare(
     }
     plotted: dict[str, list[str]] = {}  # sequence -> the plots written for it
     for name, runs in results.items():
-        if NO_GATE not in runs or WHOLE_GATE not in runs:
+        if not all(variant in runs and _all_evaluated(runs[variant]) for variant in (NO_GATE, WHOLE_GATE)):
             continue
         estimates = {
             "without semantics": Path(runs[NO_GATE]["run_dir"]) / "trajectory.txt",
@@ -186,15 +187,38 @@ def compare(
     return metrics
 
 
+def _all_evaluated(figures: dict) -> bool:
+    """Whether eval evaluated every run (each RANSAC seed) behind a variant's figures."""
+    return not any(run.get("evaluation_error") for run in figures["runs"].values())
+
+
 def _is_run_folder(path: Path) -> bool:
     return (path / "summary.json").is_file() and (path / "trajectory.txt").is_file()
 
 
 def _run_figures(run_dir: Path, groundtruth: Path | None, result: RunResult) -> dict:
     """The report's figures of a run just made: its own evaluation, where the runner made one
-    (against ground truth), else one without ground truth (smoothness only) made here."""
-    metrics = result.metrics if result.metrics is not None else evaluate_run(run_dir, groundtruth)
-    return run_figures(metrics, result.summary.get("fps"), str(run_dir))
+    (against ground truth), else one made here (smoothness only, without ground truth)."""
+    if result.evaluation_error is not None:
+        return _unevaluated_figures(result.evaluation_error, result.summary.get("fps"), run_dir)
+    if result.metrics is not None:
+        return run_figures(result.metrics, result.summary.get("fps"), str(run_dir))
+    return _evaluated_figures(run_dir, groundtruth, result.summary.get("fps"))
+
+
+def _evaluated_figures(run_dir: Path, groundtruth: Path | None, fps: float | None) -> dict:
+    """`evaluate_run`'s figures of a run folder; when eval cannot evaluate it (a run too short,
+    a clock that matches no ground truth), no figures and the reason, for the report."""
+    try:
+        metrics = evaluate_run(run_dir, groundtruth)
+    except EvalError as exc:
+        return _unevaluated_figures(str(exc), fps, run_dir)
+    return run_figures(metrics, fps, str(run_dir))
+
+
+def _unevaluated_figures(reason: str, fps: float | None, run_dir: Path) -> dict:
+    """A run's figures when it could not be evaluated: n/a everywhere, `evaluation_error` why."""
+    return {**run_figures({}, fps, str(run_dir)), "evaluation_error": reason}
 
 
 def _collected_run(run_dir: Path) -> tuple[str, Path | None, str, int, dict]:
@@ -204,8 +228,8 @@ def _collected_run(run_dir: Path) -> tuple[str, Path | None, str, int, dict]:
     name = Sequence(sequence_path).name if sequence_path.is_dir() else sequence_path.name
     groundtruth = sequence_path / "groundtruth.txt"
     variant, seed = _variant_and_seed_of(run_dir)
-    metrics = evaluate_run(run_dir, groundtruth if groundtruth.is_file() else None)
-    return name, groundtruth, variant, seed, run_figures(metrics, summary.get("fps"), str(run_dir))
+    figures = _evaluated_figures(run_dir, groundtruth if groundtruth.is_file() else None, summary.get("fps"))
+    return name, groundtruth, variant, seed, figures
 
 
 def _variant_and_seed_of(run_dir: Path) -> tuple[str, int]:

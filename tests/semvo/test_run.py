@@ -231,3 +231,20 @@ def test_a_full_disk_is_one_line_naming_the_file_and_leaves_no_empty_summary(seq
     assert sorted(entry.name for entry in run.iterdir()) == [
         "config.yaml", "keyframes.txt", "stats.csv", "trajectory.txt"]
 
+
+def test_ground_truth_on_another_clock_keeps_the_run_and_warns(sequence, tmp_path):
+    """Ground truth 100 s after the images' times matches no frame: the evaluation fails, the
+    run does not. Its results are kept, summary.json says why there are no accuracy figures,
+    and `semvo run` warns in one line and exits 0."""
+    shifted = shutil.copytree(sequence, tmp_path / "shifted")
+    rows = np.loadtxt(sequence / "groundtruth.txt")
+    rows[:, 0] += 100.0
+    np.savetxt(shifted / "groundtruth.txt", rows, fmt="%.9f")
+    result = semvo("run", shifted, "--out", tmp_path / "run", "-q")
+    assert result.returncode == 0, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
+    assert "no matching timestamps" in result.stderr and str(tmp_path / "run") in result.stderr
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["ape_trans_rmse_pct"] is None
+    assert "no matching timestamps" in summary["evaluation_error"]
+    assert len(read_trajectory(tmp_path / "run" / "trajectory.txt")) >= 0.9 * FRAMES

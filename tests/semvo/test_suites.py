@@ -114,3 +114,27 @@ def test_compare_numbers_its_runs_in_the_progress_bars(tmp_path):
     assert result.returncode == 0, result.stderr
     for k, variant in enumerate(("none", "consistency", "policy", "both"), start=1):
         assert f"[{k}/4] campus-dynamic-1 {variant} seed 0" in result.stderr
+
+
+def test_compare_on_a_sequence_too_short_to_track_reports_why_not_a_traceback(tmp_path):
+    """15 frames of the sample are too few for the odometry to start: every run is kept, and
+    the report gives n/a and the reason for each run instead of a traceback."""
+    short = tmp_path / "short"
+    (short / "images").mkdir(parents=True)
+    (short / "semantics").mkdir()
+    for name in ("calib.yaml", "meta.yaml"):
+        shutil.copy(SAMPLE / name, short)
+    for name in ("times.txt", "groundtruth.txt"):
+        (short / name).write_text("".join((SAMPLE / name).read_text().splitlines(keepends=True)[:15]))
+    for index in range(15):
+        shutil.copy(SAMPLE / "images" / f"{index:06d}.jpg", short / "images")
+        shutil.copy(SAMPLE / "semantics" / f"{index:06d}.png", short / "semantics")
+    result = semvo("compare", short, "--out", tmp_path / "cmp", "--ransac-seeds", "0", "-q")
+    assert result.returncode == 0, result.stderr
+    assert "Traceback" not in result.stderr
+    report = (tmp_path / "cmp" / "report.md").read_text()
+    assert "| none | n/a |" in report
+    assert "Not evaluated: `none` seed 0:" in report and "no poses" in report
+    runs = json.loads((tmp_path / "cmp" / "metrics.json").read_text())["sequences"]["campus-dynamic-1"]
+    assert "no poses" in runs["both"]["runs"]["0"]["evaluation_error"]
+    assert (tmp_path / "cmp" / "runs" / "campus-dynamic-1-both" / "summary.json").is_file()
