@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import json
 import logging
+import shutil
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -28,7 +29,7 @@ from semvo.config import OdometryConfig, SemanticsMode
 from semvo.config_io import save
 from semvo.errors import SemvoError, SequenceError, describe_error
 from semvo.io import Sequence
-from semvo.io.output import make_folder
+from semvo.io.output import LOCK_NAME, FolderLock, OutputError, make_folder
 from semvo.io.prefetch import prefetch_frames
 from semvo.odometry import FrameStats, Odometry, OdometryResult
 from semvo.semantics_source import label_reader
@@ -72,10 +73,48 @@ class RunFailed(SemvoError):
 
 
 class RunFolder:
-    """The files of one run; each is complete and valid at any moment of the run."""
+    """The files of one run; each is complete and valid at any moment of the run.
 
-    def __init__(self, path: Path, config: OdometryConfig, sequence: Sequence):
-        self.path = make_folder(path)
+    Opening one claims the folder: it is created with its parents, or must be empty, or, with
+    `overwrite`, must hold an earlier run (its config.yaml), whose files are all removed first;
+    and it is locked (`FolderLock`) until `close`, so that a second run into it is refused.
+    `start` then writes config.yaml and opens stats.csv."""
+
+    def __init__(self, path: Path, overwrite: bool = False):
+        self.path = Path(path)
+        self._created = not self.path.exists()
+        make_folder(self.path)
+        self._lock = FolderLock(self.path)
+        try:
+            self._clear(overwrite)
+        except BaseException:
+            self._lock.release()
+            raise
+        self._stats_file = None
+
+    def _clear(self, overwrite: bool) -> None:
+        """Refuse a folder holding anything, unless `overwrite` and it holds a run: remove it all."""
+        entries = [entry for entry in self.path.iterdir() if entry.name != LOCK_NAME]
+        if not entries:
+            return
+        if not overwrite:
+            raise OutputError(f"{self.path}: the folder exists and is not empty (choose another --out, "
+                              "or --overwrite to replace the run in it)")
+        if not (self.path / "config.yaml").is_file():
+            raise OutputError(f"{self.path}: --overwrite replaces a run folder, and this one holds no "
+                              "run (no config.yaml): choose another --out")
+        for entry in entries:
+            try:
+                if entry.is_dir() and not entry.is_symlink():
+                    shutil.rmtree(entry)
+                else:
+                    entry.unlink()
+            except OSError as exc:
+                reason = describe_error(exc)
+                raise OutputError(f"{entry}: cannot remove the old run's file: {reason}") from exc
+
+    def start(self, config: OdometryConfig, sequence: Sequence) -> None:
+        """Write config.yaml (first, so that every run folder has it) and open stats.csv."""
         save(
             config,
             self.path / "config.yaml",
@@ -96,8 +135,33 @@ class RunFolder:
     def write_summary(self, summary: dict) -> None:
         write_text_atomically(self.path / "summary.json", json.dumps(summary, indent=2) + "\n")
 
+    def abandon(self) -> None:
+        """Leave the folder before the run started: unlocked, and gone again if it was made here."""
+        self.close()
+        if self._created:
+            try:
+                self.path.rmdir()
+            except OSError:  # something was put in it meanwhile: leave it
+                pass
+
     def close(self) -> None:
-        self._stats_file.close()
+        """Close stats.csv and unlock the folder."""
+        if self._stats_file is not None:
+            self._stats_file.close()
+            self._stats_file = None
+        self._lock.release()
+
+
+def _check_apart(run_dir: Path, sequence: Sequence) -> None:
+    """OutputError when the run folder and the sequence folder would be one inside the other: a
+    run must not write into its input, nor (with overwrite) remove it."""
+    run, sequence_path = run_dir.resolve(), sequence.path.resolve()
+    if run.is_relative_to(sequence_path):
+        raise OutputError(f"{run_dir}: the run folder would be inside the sequence {sequence.path}; "
+                          "choose an --out outside it")
+    if sequence_path.is_relative_to(run):
+        raise OutputError(f"{run_dir}: the run folder would hold the sequence {sequence.path}; "
+                          "choose another --out")
 
 
 def default_run_dir(sequence: Sequence, root: Path = Path("runs")) -> Path:
@@ -155,12 +219,16 @@ def run_sequence(
     max_frames: int | None = None,
     viewer: RerunOptions | None = None,
     progress_label: str | None = None,
+    overwrite: bool = False,
 ) -> dict:
     """Run the odometry over `sequence` into `run_dir`; returns the summary (also written).
 
-    `viewer`: log to rerun (a live viewer and/or an .rrd file) while running. `progress_label`:
-    the progress bar's text (default "semvo run NAME"), e.g. which of a suite's runs this is."""
-    return run_and_evaluate(sequence, config, run_dir, quiet, max_frames, viewer, progress_label).summary
+    `run_dir` must be new or empty; with `overwrite` it may hold an earlier run, which is
+    removed first (`RunFolder`). `viewer`: log to rerun (a live viewer and/or an .rrd file)
+    while running. `progress_label`: the progress bar's text (default "semvo run NAME"), e.g.
+    which of a suite's runs this is."""
+    result = run_and_evaluate(sequence, config, run_dir, quiet, max_frames, viewer, progress_label, overwrite)
+    return result.summary
 
 
 def run_and_evaluate(
@@ -171,6 +239,7 @@ def run_and_evaluate(
     max_frames: int | None = None,
     viewer: RerunOptions | None = None,
     progress_label: str | None = None,
+    overwrite: bool = False,
 ) -> RunResult:
     """`run_sequence`, keeping the full evaluation against ground truth that the summary's
     accuracy figures come from (a suite's report needs more of it)."""
@@ -179,89 +248,96 @@ def run_and_evaluate(
     else:
         labels = None
     run_dir = Path(run_dir)
+    _check_apart(run_dir, sequence)
     # Before the prefetch thread starts: the worker is forked (see ProcessSolver).
     solver = ProcessSolver() if config.keyframes.adjust_delay_frames > 0 else InlineSolver()
-    logger = None
+    logger = folder = None
     try:
-        # what may refuse the run (the configuration, a viewer without a display) comes before
-        # the run folder, so that a refused run leaves none behind
+        # A refused run leaves no run folder behind: the configuration is checked before the
+        # folder is claimed, and the folder claimed for the viewer's recording is abandoned
+        # when the viewer is refused (no display).
         try:
             odometry = Odometry(config, sequence.camera, classes=sequence.classes, solver=solver)
         except ValueError as exc:  # e.g. a valid area (calibration and mask) too small to track in
             raise SequenceError(f"{sequence.path}: {exc}") from exc
+        folder = RunFolder(run_dir, overwrite)
         logger = viewer.open(sequence) if viewer is not None else None
-        folder = RunFolder(run_dir, config, sequence)
+        folder.start(config, sequence)
     except BaseException:
         if logger is not None:
             logger.close()
+        if folder is not None:
+            folder.abandon()
         solver.close()
         raise
-    stop = len(sequence) if max_frames is None else min(len(sequence), max_frames)
-    status, error = "ok", None
-    started = time.perf_counter()
     try:
-        frames = prefetch_frames(sequence, labels=labels, stop=stop, prepare=odometry.prepare)
-        for frame in tqdm(
-            frames, total=stop, desc=progress_label or f"semvo run {sequence.name}", unit="frame",
-            disable=quiet, leave=False,
-        ):
-            for row in odometry.step(frame):
-                folder.add_stats(row)
-            if logger is not None:
-                logger.log_frame(frame, odometry.last_info, odometry)
-        odometry.finish()
-    except (SemvoError, OSError, KeyboardInterrupt) as exc:  # bad input, a full disk, Ctrl-C
-        status, error = "failed", exc
-    except Exception as exc:  # a bug: keep what was estimated, then let it surface
-        status, error = "crashed", exc
-    elapsed = time.perf_counter() - started
-    if logger is not None:
-        logger.close()
-    for row in odometry.flush():
-        folder.add_stats(row)
-    try:
-        odometry.finish()  # after a failure: the adjustment still pending, if it can be had
-    except Exception as exc:  # keep what was estimated without it
-        if error is None:
+        stop = len(sequence) if max_frames is None else min(len(sequence), max_frames)
+        status, error = "ok", None
+        started = time.perf_counter()
+        try:
+            frames = prefetch_frames(sequence, labels=labels, stop=stop, prepare=odometry.prepare)
+            for frame in tqdm(
+                frames, total=stop, desc=progress_label or f"semvo run {sequence.name}", unit="frame",
+                disable=quiet, leave=False,
+            ):
+                for row in odometry.step(frame):
+                    folder.add_stats(row)
+                if logger is not None:
+                    logger.log_frame(frame, odometry.last_info, odometry)
+            odometry.finish()
+        except (SemvoError, OSError, KeyboardInterrupt) as exc:  # bad input, a full disk, Ctrl-C
+            status, error = "failed", exc
+        except Exception as exc:  # a bug: keep what was estimated, then let it surface
             status, error = "crashed", exc
-    finally:
-        solver.close()
-    result = odometry.result()
-    folder.write_trajectories(result)
-    folder.close()
-    processed = odometry.frames_processed
-    summary = {
-        "sequence": str(sequence.path.resolve()),
-        "status": status,
-        "frames": processed,
-        "tracked_frames": int(len(result.timestamps)),
-        "tracked_fraction": float(len(result.timestamps) / processed) if processed else 0.0,
-        "keyframes": int(len(result.keyframe_timestamps)),
-        "segments": len(odometry.segments),
-        "fps": float(processed / elapsed) if elapsed > 0 else None,
-        "semantics": config.semantics.mode.value,
-    }
-    if error is not None:
-        summary["error"] = f"{type(error).__name__}: {error}"
-    # The run's own results first: whatever the evaluation meets, they are in the folder.
-    folder.write_summary(summary)
-    evaluation_error = None
-    try:
-        metrics = _accuracy_against_groundtruth(run_dir, sequence, len(result.timestamps))
-    except EvalError as exc:  # e.g. ground truth on another clock: the run stands, unevaluated
-        metrics, evaluation_error = None, str(exc)
-        log.warning(f"{run_dir}: the run is kept, but its evaluation failed: {exc}")
-    if metrics is not None:
-        summary.update({key: metrics.get(key) for key in SUMMARY_ACCURACY_KEYS})
-    elif sequence.groundtruth is not None:
-        summary.update({"ape_trans_rmse_pct": None, "rpe_trans_rmse": None})
-    if evaluation_error is not None:
-        summary["evaluation_error"] = evaluation_error
-    if sequence.groundtruth is not None:
+        elapsed = time.perf_counter() - started
+        if logger is not None:
+            logger.close()
+        for row in odometry.flush():
+            folder.add_stats(row)
+        try:
+            odometry.finish()  # after a failure: the adjustment still pending, if it can be had
+        except Exception as exc:  # keep what was estimated without it
+            if error is None:
+                status, error = "crashed", exc
+        finally:
+            solver.close()
+        result = odometry.result()
+        folder.write_trajectories(result)
+        processed = odometry.frames_processed
+        summary = {
+            "sequence": str(sequence.path.resolve()),
+            "status": status,
+            "frames": processed,
+            "tracked_frames": int(len(result.timestamps)),
+            "tracked_fraction": float(len(result.timestamps) / processed) if processed else 0.0,
+            "keyframes": int(len(result.keyframe_timestamps)),
+            "segments": len(odometry.segments),
+            "fps": float(processed / elapsed) if elapsed > 0 else None,
+            "semantics": config.semantics.mode.value,
+        }
+        if error is not None:
+            summary["error"] = f"{type(error).__name__}: {error}"
+        # The run's own results first: whatever the evaluation meets, they are in the folder.
         folder.write_summary(summary)
-    if isinstance(error, SemvoError | OSError):
-        raise RunFailed(run_dir, error) from error
-    if error is not None:
-        raise error
-    return RunResult(summary, metrics, evaluation_error)
+        evaluation_error = None
+        try:
+            metrics = _accuracy_against_groundtruth(run_dir, sequence, len(result.timestamps))
+        except EvalError as exc:  # e.g. ground truth on another clock: the run stands, unevaluated
+            metrics, evaluation_error = None, str(exc)
+            log.warning(f"{run_dir}: the run is kept, but its evaluation failed: {exc}")
+        if metrics is not None:
+            summary.update({key: metrics.get(key) for key in SUMMARY_ACCURACY_KEYS})
+        elif sequence.groundtruth is not None:
+            summary.update({"ape_trans_rmse_pct": None, "rpe_trans_rmse": None})
+        if evaluation_error is not None:
+            summary["evaluation_error"] = evaluation_error
+        if sequence.groundtruth is not None:
+            folder.write_summary(summary)
+        if isinstance(error, SemvoError | OSError):
+            raise RunFailed(run_dir, error) from error
+        if error is not None:
+            raise error
+        return RunResult(summary, metrics, evaluation_error)
+    finally:
+        folder.close()
 

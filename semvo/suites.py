@@ -101,7 +101,8 @@ def run_suite(
     labels_unfolded: bool = False,
 ) -> Iterator[SuiteRun]:
     """Run every entry with each of its variants (`variant_config` of `base`, labels from `mode`)
-    and each RANSAC seed, into runs_root/NAME-VARIANT[-ransacS]; yields each run as it ends."""
+    and each RANSAC seed, into runs_root/NAME-VARIANT[-ransacS] (replacing the run an earlier
+    suite left there); yields each run as it ends."""
     to_run, done = len(ransac_seeds) * sum(len(entry.variants) for entry in entries), 0
     for entry in entries:
         for variant in entry.variants:
@@ -109,9 +110,10 @@ def run_suite(
             for seed in ransac_seeds:
                 run_dir = runs_root / run_folder_name(entry.name, variant, seed)
                 done += 1
+                # The suite owns its run folders: running it again replaces their runs.
+                label = f"[{done}/{to_run}] {entry.name} {variant} seed {seed}"
                 result = run_and_evaluate(entry.sequence, dataclasses.replace(config, seed=seed), run_dir,
-                                          quiet=quiet, progress_label=f"[{done}/{to_run}] {entry.name} "
-                                                                      f"{variant} seed {seed}")
+                                          quiet=quiet, progress_label=label, overwrite=True)
                 yield SuiteRun(entry, variant, seed, run_dir, result)
 
 

@@ -60,6 +60,11 @@ def _add_run(commands: Commands) -> None:
         "--out", type=Path, metavar="RUN_DIR", help="run folder (default: runs/<sequence>-<date>-<time>)"
     )
     parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="RUN_DIR may hold an earlier run: remove its files first (else a non-empty RUN_DIR is refused)",
+    )
+    parser.add_argument(
         "--config",
         type=Path,
         help="YAML file of configuration overrides (see config.yaml of any run for every key)",
@@ -181,7 +186,8 @@ def run(args: argparse.Namespace, quiet: bool = False) -> int:
         if args.rerun_save is not None:
             save_path = Path(args.rerun_save) if args.rerun_save else run_dir / "run.rrd"
         viewer = RerunOptions(spawn=args.rerun, save_path=save_path, every=args.rerun_every)
-    summary = run_sequence(sequence, config, run_dir, quiet=quiet, max_frames=args.max_frames, viewer=viewer)
+    summary = run_sequence(sequence, config, run_dir, quiet=quiet, max_frames=args.max_frames, viewer=viewer,
+                           overwrite=args.overwrite)
     print(f"{sequence.name}: semantics {mode} -> {run_dir}")
     print(_format_summary(summary))
     return 0

@@ -248,3 +248,52 @@ def test_ground_truth_on_another_clock_keeps_the_run_and_warns(sequence, tmp_pat
     assert summary["status"] == "ok" and summary["ape_trans_rmse_pct"] is None
     assert "no matching timestamps" in summary["evaluation_error"]
     assert len(read_trajectory(tmp_path / "run" / "trajectory.txt")) >= 0.9 * FRAMES
+
+
+def test_a_run_into_a_folder_that_holds_files_is_refused_unless_overwrite(sequence, tmp_path):
+    run = tmp_path / "run"
+    assert semvo("run", sequence, "--out", run, "--max-frames", 10, "-q").returncode == 0
+    (run / "run.rrd").write_text("a recording of the old run")
+    before = {entry.name: entry.read_bytes() for entry in run.iterdir()}
+    again = semvo("run", sequence, "--out", run, "--max-frames", 12, "-q")
+    assert again.returncode == 1 and len(again.stderr.strip().splitlines()) == 1
+    assert f"{run}: the folder exists and is not empty" in again.stderr and "--overwrite" in again.stderr
+    assert {entry.name: entry.read_bytes() for entry in run.iterdir()} == before
+    replaced = semvo("run", sequence, "--out", run, "--max-frames", 12, "--overwrite", "-q")
+    assert replaced.returncode == 0, replaced.stderr
+    assert not (run / "run.rrd").exists(), "a file of the old run stayed"
+    assert sorted(entry.name for entry in run.iterdir()) == [
+        "config.yaml", "keyframes.txt", "stats.csv", "summary.json", "trajectory.txt"]
+    assert json.loads((run / "summary.json").read_text())["frames"] == 12
+
+
+def test_overwrite_replaces_only_a_run_folder(sequence, tmp_path):
+    (tmp_path / "notes.txt").write_text("not a run")
+    result = semvo("run", sequence, "--out", tmp_path, "--overwrite", "-q")
+    assert result.returncode == 1 and "holds no run" in result.stderr
+    assert (tmp_path / "notes.txt").read_text() == "not a run"
+
+
+def test_a_second_run_into_a_locked_folder_is_refused(sequence, tmp_path):
+    """While a run writes into its folder (flock on RUN_DIR/.lock), another is refused in one
+    line naming the folder, and the folder is left to the first."""
+    import fcntl
+
+    run = tmp_path / "run"
+    run.mkdir()
+    with open(run / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        lock.write("4242\n")
+        lock.flush()
+        result = semvo("run", sequence, "--out", run, "--overwrite", "-q")
+    assert result.returncode == 1 and len(result.stderr.strip().splitlines()) == 1
+    assert f"{run}: another semvo process (pid 4242) is writing into this folder" in result.stderr
+    assert [entry.name for entry in run.iterdir()] == [".lock"]
+
+
+@pytest.mark.parametrize("inside", [".", "runs/a"])
+def test_a_run_folder_inside_the_sequence_is_refused(sequence, tmp_path, inside):
+    copy = shutil.copytree(sequence, tmp_path / "seq")
+    result = semvo("run", copy, "--out", copy / inside, "-q")
+    assert result.returncode == 1 and "inside the sequence" in result.stderr
+    assert not (copy / "runs").exists() and not (copy / "config.yaml").exists()

@@ -100,11 +100,12 @@ def test_the_gate_reads_label_ids_through_the_sequences_own_class_table(tmp_path
     for path in (renumbered / "semantics").glob("*.png"):
         cv2.imwrite(str(path), lookup[cv2.imread(str(path), cv2.IMREAD_UNCHANGED)])
     for name, folder in (("original", SAMPLE), ("renumbered", renumbered)):
-        result = semvo("run", folder, "--semantics", "gt", "--out", tmp_path / name, "--max-frames", 40, "-q")
+        out = tmp_path / f"{name}-run"  # beside the sequence: a run folder may not lie inside it
+        result = semvo("run", folder, "--semantics", "gt", "--out", out, "--max-frames", 40, "-q")
         assert result.returncode == 0, result.stderr
-    original = (tmp_path / "original" / "trajectory.txt").read_text()
-    assert (tmp_path / "renumbered" / "trajectory.txt").read_text() == original
-    rows = (tmp_path / "renumbered" / "stats.csv").read_text().split()[1:]
+    original = (tmp_path / "original-run" / "trajectory.txt").read_text()
+    assert (tmp_path / "renumbered-run" / "trajectory.txt").read_text() == original
+    rows = (tmp_path / "renumbered-run" / "stats.csv").read_text().split()[1:]
     rejected = [int(row.split(",")[4]) for row in rows]
     assert sum(rejected) > 0  # the gate did drop tracks, by the renumbered ids
 
@@ -119,16 +120,7 @@ def test_compare_numbers_its_runs_in_the_progress_bars(tmp_path):
 def test_compare_on_a_sequence_too_short_to_track_reports_why_not_a_traceback(tmp_path):
     """15 frames of the sample are too few for the odometry to start: every run is kept, and
     the report gives n/a and the reason for each run instead of a traceback."""
-    short = tmp_path / "short"
-    (short / "images").mkdir(parents=True)
-    (short / "semantics").mkdir()
-    for name in ("calib.yaml", "meta.yaml"):
-        shutil.copy(SAMPLE / name, short)
-    for name in ("times.txt", "groundtruth.txt"):
-        (short / name).write_text("".join((SAMPLE / name).read_text().splitlines(keepends=True)[:15]))
-    for index in range(15):
-        shutil.copy(SAMPLE / "images" / f"{index:06d}.jpg", short / "images")
-        shutil.copy(SAMPLE / "semantics" / f"{index:06d}.png", short / "semantics")
+    short = _first_frames_of_the_sample(tmp_path / "short", 15)
     result = semvo("compare", short, "--out", tmp_path / "cmp", "--ransac-seeds", "0", "-q")
     assert result.returncode == 0, result.stderr
     assert "Traceback" not in result.stderr
@@ -138,3 +130,27 @@ def test_compare_on_a_sequence_too_short_to_track_reports_why_not_a_traceback(tm
     runs = json.loads((tmp_path / "cmp" / "metrics.json").read_text())["sequences"]["campus-dynamic-1"]
     assert "no poses" in runs["both"]["runs"]["0"]["evaluation_error"]
     assert (tmp_path / "cmp" / "runs" / "campus-dynamic-1-both" / "summary.json").is_file()
+
+
+def _first_frames_of_the_sample(folder: Path, frames: int) -> Path:
+    """A copy of the sample's first `frames` frames (images, labels, times, ground truth)."""
+    (folder / "images").mkdir(parents=True)
+    (folder / "semantics").mkdir()
+    for name in ("calib.yaml", "meta.yaml"):
+        shutil.copy(SAMPLE / name, folder)
+    for name in ("times.txt", "groundtruth.txt"):
+        (folder / name).write_text("".join((SAMPLE / name).read_text().splitlines(keepends=True)[:frames]))
+    for index in range(frames):
+        shutil.copy(SAMPLE / "images" / f"{index:06d}.jpg", folder / "images")
+        shutil.copy(SAMPLE / "semantics" / f"{index:06d}.png", folder / "semantics")
+    return folder
+
+
+def test_compare_runs_again_into_its_own_folder(tmp_path):
+    """compare owns DIR/runs/: running it again replaces the runs it left there, nothing else."""
+    short = _first_frames_of_the_sample(tmp_path / "short", 15)
+    for _ in range(2):
+        result = semvo("compare", short, "--out", tmp_path / "cmp", "--ransac-seeds", "0", "-q")
+        assert result.returncode == 0, result.stderr
+    runs = sorted(folder.name for folder in (tmp_path / "cmp" / "runs").iterdir())
+    assert runs == [f"campus-dynamic-1-{variant}" for variant in ("both", "consistency", "none", "policy")]
