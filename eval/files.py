@@ -13,7 +13,8 @@ def write_text_atomically(path: str | Path, text: str) -> None:
     moment, finds the old file or the new one, never a part of either.
 
     An ``OSError`` (no space left, no permission) names `path` as its filename and keeps the
-    errno and reason; the old file stays as it was and the temporary file is removed."""
+    errno and reason; the old file stays as it was and the temporary file is removed (also when
+    an exception such as KeyboardInterrupt stops the writing)."""
     path = Path(path)
     temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
@@ -22,9 +23,11 @@ def write_text_atomically(path: str | Path, text: str) -> None:
             file.flush()
             os.fsync(file.fileno())
         os.replace(temporary, path)
-    except OSError as error:
+    except BaseException as error:  # also Ctrl-C or SIGTERM halfway: no temporary file stays
         try:
             temporary.unlink(missing_ok=True)
         except OSError:  # the folder itself refuses: there is no temporary file to remove
             pass
-        raise OSError(error.errno, error.strerror or str(error), str(path)) from error
+        if isinstance(error, OSError):
+            raise OSError(error.errno, error.strerror or str(error), str(path)) from error
+        raise

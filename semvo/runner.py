@@ -1,10 +1,15 @@
 """`semvo run`: stream a sequence through the odometry into a run folder that survives failures.
 
-RUN_DIR holds config.yaml (written first), stats.csv (a row per frame, flushed as it goes),
-trajectory.txt and keyframes.txt (TUM, T_world_cam), summary.json. When the run fails halfway,
-the poses estimated so far are still written and summary.json says why it stopped. The run's
-results are written before the evaluation against the ground truth: an evaluation that fails
-(`eval` raises EvalError) leaves the run as it is, with the reason in summary.json's
+RUN_DIR holds config.yaml (written first), stats.csv (a row per frame once it is settled,
+flushed as it goes), trajectory.txt and keyframes.txt (TUM, T_world_cam), summary.json (at the
+end). While the run goes, trajectory.txt and keyframes.txt hold the poses as estimated so far
+(`Checkpoints`, every second or so: without the pose graph's refinement), so that a killed
+run leaves them; at the end they are replaced by the refined trajectory. When the run fails
+halfway (bad input, Ctrl-C, SIGTERM), the poses estimated so far are still written and
+summary.json says why it stopped. Every file written whole is replaced in one step
+(`eval.files.write_text_atomically`), and the folder is locked while the run writes into it.
+The run's results are written before the evaluation against the ground truth: an evaluation
+that fails (`eval` raises EvalError) leaves the run as it is, with the reason in summary.json's
 `evaluation_error`.
 """
 
@@ -152,6 +157,31 @@ class RunFolder:
         self._lock.release()
 
 
+CHECKPOINT_INTERVAL_S = 1.0
+"""During a run, trajectory.txt and keyframes.txt are rewritten with the poses so far at most
+this often (wall-clock seconds), so that a killed run leaves them behind."""
+
+CHECKPOINT_TIME_SHARE = 0.05
+"""...and they take at most this share of the run's time: a checkpoint of a long trajectory
+takes longer, so they come more rarely."""
+
+
+class Checkpoints:
+    """When to write the poses estimated so far (`Odometry.poses_so_far`) into the run folder."""
+
+    def __init__(self) -> None:
+        self._next = time.perf_counter() + CHECKPOINT_INTERVAL_S
+
+    def due(self) -> bool:
+        return time.perf_counter() >= self._next
+
+    def write(self, folder: RunFolder, odometry: Odometry) -> None:
+        started = time.perf_counter()
+        folder.write_trajectories(odometry.poses_so_far())
+        took = time.perf_counter() - started
+        self._next = time.perf_counter() + max(CHECKPOINT_INTERVAL_S, took / CHECKPOINT_TIME_SHARE)
+
+
 def _check_apart(run_dir: Path, sequence: Sequence) -> None:
     """OutputError when the run folder and the sequence folder would be one inside the other: a
     run must not write into its input, nor (with overwrite) remove it."""
@@ -209,6 +239,25 @@ def _accuracy_against_groundtruth(run_dir: Path, sequence: Sequence, tracked_fra
     if sequence.groundtruth is None or tracked_frames < 3:
         return None
     return evaluate_run(run_dir, sequence.path / "groundtruth.txt")
+
+
+def _add_accuracy(summary: dict, run_dir: Path, sequence: Sequence) -> tuple[dict | None, str | None]:
+    """Evaluate the run against the sequence's ground truth into `summary`: its accuracy figures
+    (None where there are none), and `evaluation_error` when eval could not evaluate it; returns
+    (the evaluation, or None; why it failed, or None)."""
+    evaluation_error = None
+    try:
+        metrics = _accuracy_against_groundtruth(run_dir, sequence, summary["tracked_frames"])
+    except EvalError as exc:  # e.g. ground truth on another clock: the run stands, unevaluated
+        metrics, evaluation_error = None, str(exc)
+        log.warning(f"{run_dir}: the run is kept, but its evaluation failed: {exc}")
+    if metrics is not None:
+        summary.update({key: metrics.get(key) for key in SUMMARY_ACCURACY_KEYS})
+    elif sequence.groundtruth is not None:
+        summary.update({"ape_trans_rmse_pct": None, "rpe_trans_rmse": None})
+    if evaluation_error is not None:
+        summary["evaluation_error"] = evaluation_error
+    return metrics, evaluation_error
 
 
 def run_sequence(
@@ -274,6 +323,7 @@ def run_and_evaluate(
         stop = len(sequence) if max_frames is None else min(len(sequence), max_frames)
         status, error = "ok", None
         started = time.perf_counter()
+        checkpoints = Checkpoints()
         try:
             frames = prefetch_frames(sequence, labels=labels, stop=stop, prepare=odometry.prepare)
             for frame in tqdm(
@@ -282,10 +332,12 @@ def run_and_evaluate(
             ):
                 for row in odometry.step(frame):
                     folder.add_stats(row)
+                if checkpoints.due():
+                    checkpoints.write(folder, odometry)
                 if logger is not None:
                     logger.log_frame(frame, odometry.last_info, odometry)
             odometry.finish()
-        except (SemvoError, OSError, KeyboardInterrupt) as exc:  # bad input, a full disk, Ctrl-C
+        except (SemvoError, OSError, KeyboardInterrupt) as exc:  # bad input, a full disk, Ctrl-C, SIGTERM
             status, error = "failed", exc
         except Exception as exc:  # a bug: keep what was estimated, then let it surface
             status, error = "crashed", exc
@@ -319,18 +371,7 @@ def run_and_evaluate(
             summary["error"] = f"{type(error).__name__}: {error}"
         # The run's own results first: whatever the evaluation meets, they are in the folder.
         folder.write_summary(summary)
-        evaluation_error = None
-        try:
-            metrics = _accuracy_against_groundtruth(run_dir, sequence, len(result.timestamps))
-        except EvalError as exc:  # e.g. ground truth on another clock: the run stands, unevaluated
-            metrics, evaluation_error = None, str(exc)
-            log.warning(f"{run_dir}: the run is kept, but its evaluation failed: {exc}")
-        if metrics is not None:
-            summary.update({key: metrics.get(key) for key in SUMMARY_ACCURACY_KEYS})
-        elif sequence.groundtruth is not None:
-            summary.update({"ape_trans_rmse_pct": None, "rpe_trans_rmse": None})
-        if evaluation_error is not None:
-            summary["evaluation_error"] = evaluation_error
+        metrics, evaluation_error = _add_accuracy(summary, run_dir, sequence)
         if sequence.groundtruth is not None:
             folder.write_summary(summary)
         if isinstance(error, SemvoError | OSError):

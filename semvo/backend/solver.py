@@ -16,6 +16,7 @@ starting up, or that died, is bypassed by computing inline, which gives the same
 from __future__ import annotations
 
 import multiprocessing
+import os
 import signal
 import sys
 from collections import deque
@@ -136,11 +137,36 @@ def _unpack_job_result(packed) -> JobResult:
     return _unpack_result(packed) if isinstance(packed, dict) else packed
 
 
-def _serve(connection) -> None:
+PR_SET_PDEATHSIG = 1
+"""Linux prctl(2) option: the signal this process gets when the thread that created it ends."""
+
+
+def _die_with_parent(parent_pid: int) -> bool:
+    """Ask Linux to SIGKILL this worker when the odometry's process ends, however it ends
+    (SIGKILL included); whether the parent still lives. Elsewhere the pipe's EOF ends the worker."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):  # no C library to call: the pipe's EOF still ends it
+            pass
+    # A parent that died before the request sends no signal: it must be seen here.
+    return os.getppid() == parent_pid
+
+
+def _serve(connection, parent_end, parent_pid: int) -> None:
     """The worker: compute what arrives until told to stop (None) or the pipe closes."""
+    # The parent's end of the pipe came along with the fork: closed here, so that the pipe
+    # reaches EOF (and the worker ends) once the parent's own copy is gone.
+    parent_end.close()
+    if not _die_with_parent(parent_pid):
+        return
     # Ctrl-C reaches the whole process group: the odometry's process handles it (and still
-    # collects the job in flight); the worker must not die of it halfway.
+    # collects the job in flight); the worker must not die of it halfway. SIGTERM ends it at
+    # once, whatever handler the parent had installed before the fork.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     connection.send("ready")
     while True:
         try:
@@ -175,7 +201,9 @@ class ProcessSolver(InlineSolver):
         # again (macOS's system libraries are not fork-safe; Windows has no fork)
         context = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
         self._connection, child = context.Pipe()
-        self._process = context.Process(target=_serve, args=(child,), daemon=True, name="semvo-window")
+        self._process = context.Process(
+            target=_serve, args=(child, self._connection, os.getpid()), daemon=True, name="semvo-window"
+        )
         self._ready = False
         self._failed = False
         try:

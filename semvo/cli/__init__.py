@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import signal
 import sys
 
 from semvo import __version__
@@ -52,6 +53,15 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Handler]]:
     return parser, commands.handlers
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the main thread is, as Ctrl-C raises KeyboardInterrupt: a command
+    ends the same way for both (a run keeps its poses so far and says why it stopped)."""
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated("stopped by SIGTERM")
+
+
 def _silence_opencv() -> None:
     """OpenCV logs its own warnings for unreadable files; semvo reports them as one clear line."""
     import cv2
@@ -66,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     quiet = getattr(args, "quiet", False)
     logging.basicConfig(level=logging.WARNING if quiet else logging.INFO, format="%(message)s")
     _silence_opencv()
+    previous_sigterm = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         return handlers[args.command](args, quiet=quiet)
     except BrokenPipeError:  # e.g. `semvo info SEQ | head`: the reader left, nothing to report
@@ -74,6 +85,11 @@ def main(argv: list[str] | None = None) -> int:
     except (SemvoError, OSError) as exc:  # bad input, or the file system refused (full disk, ...)
         print(f"semvo {args.command}: error: {describe_error(exc)}", file=sys.stderr)
         return 1
+    except Terminated:
+        print(f"semvo {args.command}: terminated (SIGTERM)", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print(f"semvo {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous_sigterm)

@@ -403,6 +403,21 @@ class Odometry:
                 frames.append((frame_index, t, sim3.apply_pose(T_seg_cam)))
         return as_result(frames, keyframes)
 
+    def poses_so_far(self) -> OdometryResult:
+        """The poses estimated so far as they stand: every keyframe at its window estimate, the
+        frames attached to them, without the pose graph's refinement and without applying the
+        bundle adjustment still pending. Taking them changes nothing that the odometry computes
+        afterwards, so a run may checkpoint them at any moment; `result` gives the refined ones."""
+        frames, keyframes = [], []
+        for segment in self.segments:
+            estimates = {kf.kf_id: kf.T_seg_cam for kf in segment.keyframes}
+            sim3 = segment.sim3_world_seg
+            for kf in segment.keyframes:
+                keyframes.append((kf.frame_index, kf.t, sim3.apply_pose(kf.T_seg_cam)))
+            for frame_index, t, T_seg_cam in frame_poses(segment, estimates):
+                frames.append((frame_index, t, sim3.apply_pose(T_seg_cam)))
+        return as_result(frames, keyframes)
+
 
 REFERENCE_PIXELS = 1280 * 960
 

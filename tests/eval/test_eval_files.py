@@ -30,3 +30,15 @@ def test_a_full_disk_keeps_the_old_file_and_names_the_new_one(tmp_path, monkeypa
     assert caught.value.strerror == "No space left on device"
     assert path.read_text() == "old\n"
     assert [entry.name for entry in tmp_path.iterdir()] == ["summary.json"]
+
+
+def test_an_interrupt_while_writing_leaves_no_temporary_file(tmp_path, monkeypatch):
+    path = tmp_path / "trajectory.txt"
+
+    def interrupted(fd):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "fsync", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_text_atomically(path, "new\n")
+    assert list(tmp_path.iterdir()) == []

@@ -3,8 +3,10 @@
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import cv2
@@ -297,3 +299,80 @@ def test_a_run_folder_inside_the_sequence_is_refused(sequence, tmp_path, inside)
     result = semvo("run", copy, "--out", copy / inside, "-q")
     assert result.returncode == 1 and "inside the sequence" in result.stderr
     assert not (copy / "runs").exists() and not (copy / "config.yaml").exists()
+
+
+SAMPLE = REPO_ROOT / "sequences" / "sample"
+
+
+def _children(pid: int) -> list[int]:
+    """The ids of the processes whose parent is `pid` (from /proc)."""
+    children = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            parent = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, IndexError, ValueError):  # the process ended while being read
+            continue
+        if parent == pid:
+            children.append(int(stat.parent.name))
+    return children
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def _start_run_and_wait_for_poses(out: Path) -> tuple[subprocess.Popen, list[int]]:
+    """`semvo run` on the sample, once its checkpoint holds 10 poses; with its worker's pid."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "semvo.cli", "run", str(SAMPLE), "--out", str(out), "-q"],
+        cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    deadline = time.monotonic() + 120
+    trajectory = out / "trajectory.txt"
+    while not (trajectory.is_file() and len(trajectory.read_text().splitlines()) >= 10):
+        assert process.poll() is None and time.monotonic() < deadline, process.communicate()
+        time.sleep(0.05)
+    assert not (out / "summary.json").exists(), "the run ended before it could be killed"
+    return process, _children(process.pid)
+
+
+@pytest.mark.slow
+def test_sigterm_ends_a_run_as_ctrl_c_does(tmp_path):
+    out = tmp_path / "run"
+    process, workers = _start_run_and_wait_for_poses(out)
+    assert workers, "the bundle adjustments' worker runs beside the odometry"
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 128 + signal.SIGTERM and "Traceback" not in stderr
+    assert stderr.strip() == "semvo run: terminated (SIGTERM)"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and "SIGTERM" in summary["error"] and summary["frames"] < 100
+    assert len(read_trajectory(out / "trajectory.txt")) >= 10
+    assert len((out / "stats.csv").read_text().splitlines()) == summary["frames"] + 1
+    assert not (out / ".lock").exists()
+    assert not any(_alive(pid) for pid in workers)
+
+
+@pytest.mark.slow
+def test_sigkill_leaves_the_poses_so_far_and_no_worker(tmp_path):
+    out = tmp_path / "run"
+    process, workers = _start_run_and_wait_for_poses(out)
+    assert workers
+    process.kill()
+    process.communicate(timeout=60)
+    deadline = time.monotonic() + 10
+    while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_alive(pid) for pid in workers), "the worker outlived the killed run"
+    # what was settled is there, whole: the checkpointed poses, the stats rows, the configuration
+    assert len(read_trajectory(out / "trajectory.txt")) >= 10
+    assert len(read_trajectory(out / "keyframes.txt")) >= 2
+    assert len((out / "stats.csv").read_text().splitlines()) >= 10
+    assert (out / "config.yaml").is_file() and not (out / "summary.json").exists()
+    # the kernel dropped the killed run's lock: the folder can take a new run
+    again = semvo("run", SAMPLE, "--out", out, "--overwrite", "--max-frames", 5, "-q")
+    assert again.returncode == 0, again.stderr
