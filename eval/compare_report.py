@@ -18,14 +18,14 @@ def format_compare_report(
     results: dict[str, dict[str, dict]],
     means: dict[str, dict],
     semantics_source: str,
-    plotted: dict[str, list[str]],
+    plotted: dict[str, dict[str, str]],
     variants: list[str],
 ) -> str:
     """report.md of `semvo compare`. `results`: {sequence: {variant: figures averaged over seeds}}
     (``eval.suite.averaged_over_seeds``; a run that could not be evaluated has n/a figures and
     its reason in `evaluation_error`); `means`: {variant: mean figures} over the sequences;
     `semantics_source`: where the gated runs' labels came from (gt, files, swaftnet);
-    `plotted`: {sequence: the kinds of plots written for it}; `variants`: the report order, the
+    `plotted`: {sequence: {kind of plot: its file, relative to the report}}; `variants`: the report order, the
     reference (gate off) first."""
     seeds = sorted({int(seed) for runs in results.values() for metrics in runs.values()
                     for seed in metrics.get("runs", {})})
@@ -65,7 +65,7 @@ def format_compare_report(
     for name, runs in results.items():
         lines += [f"## {name}", ""] + _table(runs, reference) + [""] + _unevaluated(runs)
         if plotted.get(name):
-            lines += [" ".join(f"![{kind}](plots/{name}_{kind}.png)" for kind in plotted[name]), ""]
+            lines += [" ".join(f"![{kind}]({path})" for kind, path in plotted[name].items()), ""]
     if len(results) >= 2:
         lines += [f"## Mean over {len(results)} sequences", ""] + _table(means, reference) + [""]
         lines += _paired_table(results, variants)

@@ -16,6 +16,7 @@ import json
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 from eval.compare_report import format_compare_report
 from eval.errors import EvalError
@@ -64,9 +65,55 @@ def variant_config(
     return with_semantics(base, mode, variant, semantics_dir, labels_unfolded)
 
 
+def file_name(sequence_name: str) -> str:
+    """A sequence's name as a file name: `day1/rec` (see `distinguishing_names`) as `day1-rec`."""
+    return sequence_name.replace("/", "-")
+
+
 def run_folder_name(sequence_name: str, variant: str, ransac_seed: int) -> str:
-    """`NAME-VARIANT` for RANSAC seed 0, `NAME-VARIANT-ransacS` for another seed S."""
-    return f"{sequence_name}-{variant}" + (f"-ransac{ransac_seed}" if ransac_seed else "")
+    """`NAME-VARIANT` for RANSAC seed 0, `NAME-VARIANT-ransacS` for another seed S (NAME as a
+    file name, `file_name`)."""
+    return f"{file_name(sequence_name)}-{variant}" + (f"-ransac{ransac_seed}" if ransac_seed else "")
+
+
+def distinguishing_names(paths: list[Path], names: list[str]) -> list[str]:
+    """Each sequence's name in a suite's report and run folders: its own name (meta.yaml's, or
+    its folder's) where no other sequence has it, else the shortest end of its path that no
+    other path of that name ends with (`day1/rec` and `day2/rec`). `paths`: distinct, absolute."""
+    distinct = []
+    for path, name in zip(paths, names, strict=True):
+        namesakes = [other for other, other_name in zip(paths, names, strict=True)
+                     if other_name == name and other != path]
+        if not namesakes:
+            distinct.append(name)
+            continue
+        count = next(count for count in range(1, len(path.parts) + 1)
+                     if all(other.parts[-count:] != path.parts[-count:] for other in namesakes))
+        distinct.append(Path(*path.parts[-count:]).as_posix())
+    return distinct
+
+
+def _names_of_the_sequences(
+    inputs: list[Path], sequences: dict[Path, Sequence], collected: dict[Path, CollectedRun]
+) -> dict[Path, str]:
+    """{sequence folder (absolute): its name in the report (`distinguishing_names`)} of every
+    sequence that compare's `inputs` ran on or will run, in the order of the inputs."""
+    names: dict[Path, str] = {}
+    for path in inputs:
+        if path in sequences:
+            names.setdefault(sequences[path].path.resolve(), sequences[path].name)
+        else:
+            names.setdefault(collected[path].sequence_path, collected[path].name)
+    return dict(zip(names, distinguishing_names(list(names), list(names.values())), strict=True))
+
+
+def _check_given_once(sequence_folders: list[Path]) -> None:
+    """SemvoError when a sequence folder is among the inputs twice (its runs would be one)."""
+    seen: dict[Path, Path] = {}
+    for folder in sequence_folders:
+        if folder.resolve() in seen:
+            raise SemvoError(f"{folder}: given twice (also as {seen[folder.resolve()]})")
+        seen[folder.resolve()] = folder
 
 
 @dataclass(frozen=True)
@@ -136,29 +183,34 @@ def compare(
     """Run (or collect) the variants of every input, each once per RANSAC seed (the odometry's
     `seed`; collected run folders keep the seed they ran with); write report.md, metrics.json
     and plots. A sequence's figures are averaged over its seeds. Returns metrics.json's content:
-    {"sequences": {sequence: {variant: figures}}, "mean": {variant: figures}}."""
+    {"sequences": {sequence: {variant: figures}}, "mean": {variant: figures}}, each sequence by
+    a name that tells it apart from the others (`distinguishing_names`), which also names its
+    run folders in out_dir/runs/."""
     from eval.plots import plot_comparison, plot_speed_profiles
 
     _check_ransac_seeds(ransac_seeds)
     base = make_config(preset)
-    sequences = [Sequence(Path(p)) for p in inputs if not _is_run_folder(Path(p))]
+    inputs = [Path(path) for path in inputs]
+    _check_given_once([path for path in inputs if not _is_run_folder(path)])
+    sequences = {path: Sequence(path) for path in inputs if not _is_run_folder(path)}
     gated = variant_config(base, WHOLE_GATE, mode, semantics_dir, labels_unfolded).semantics
-    for sequence in sequences:  # every input and its labels are checked before hours of runs
+    for sequence in sequences.values():  # every input and its labels are checked before hours of runs
         label_reader(sequence, gated)
     out_dir = make_folder(out_dir)
-    by_seed: dict[str, dict[str, dict[int, dict]]] = {}  # sequence -> variant -> seed -> figures
+    collected = {path: _collected_run(path) for path in inputs if path not in sequences}
+    label_of = _names_of_the_sequences(inputs, sequences, collected)
+    # sequence -> variant -> seed -> figures
+    by_seed: dict[str, dict[str, dict[int, dict]]] = {label: {} for label in label_of.values()}
     groundtruths: dict[str, Path | None] = {}
-    for path in map(Path, inputs):
-        if _is_run_folder(path):
-            name, groundtruth, variant, seed, figures = _collected_run(path)
-            groundtruths[name] = groundtruth
-            by_seed.setdefault(name, {}).setdefault(variant, {})[seed] = figures
-        else:
-            sequence = Sequence(path)
-            # Without ground truth (a user's own recording) the report compares smoothness only.
-            groundtruths[sequence.name] = sequence.path / "groundtruth.txt" if sequence.groundtruth else None
-            by_seed.setdefault(sequence.name, {})
-    entries = [SuiteEntry(sequence.name, sequence, VARIANTS) for sequence in sequences]
+    for run in collected.values():
+        groundtruths[label_of[run.sequence_path]] = run.groundtruth
+        by_seed[label_of[run.sequence_path]].setdefault(run.variant, {})[run.ransac_seed] = run.figures
+    entries = []
+    for sequence in sequences.values():
+        label = label_of[sequence.path.resolve()]
+        # Without ground truth (a user's own recording) the report compares smoothness only.
+        groundtruths[label] = sequence.path / "groundtruth.txt" if sequence.groundtruth else None
+        entries.append(SuiteEntry(label, sequence, VARIANTS))
     for run in run_suite(entries, base, ransac_seeds, out_dir / "runs", quiet, mode, semantics_dir,
                          labels_unfolded):
         figures = _run_figures(run.run_dir, groundtruths[run.entry.name], run.result)
@@ -167,7 +219,7 @@ def compare(
         name: {variant: averaged_over_seeds(runs[variant]) for variant in sorted(runs, key=VARIANTS.index)}
         for name, runs in by_seed.items()
     }
-    plotted: dict[str, list[str]] = {}  # sequence -> the plots written for it
+    plotted: dict[str, dict[str, str]] = {}  # sequence -> kind of plot -> its file, from out_dir
     for name, runs in results.items():
         if not all(variant in runs and _all_evaluated(runs[variant]) for variant in (NO_GATE, WHOLE_GATE)):
             continue
@@ -176,11 +228,13 @@ def compare(
             "with semantics": Path(runs[WHOLE_GATE]["run_dir"]) / "trajectory.txt",
         }
         if groundtruths[name] and groundtruths[name].is_file():
-            plot_comparison(groundtruths[name], estimates, out_dir / "plots", name)
-            plotted[name] = ["topview", "velocity", "error"]
+            written = plot_comparison(groundtruths[name], estimates, out_dir / "plots", file_name(name))
+            kinds = ["topview", "velocity", "error"]
         else:
-            plot_speed_profiles(estimates, out_dir / "plots", name)
-            plotted[name] = ["speed"]
+            written = [plot_speed_profiles(estimates, out_dir / "plots", file_name(name))]
+            kinds = ["speed"]
+        plotted[name] = {kind: path.relative_to(out_dir).as_posix()
+                         for kind, path in zip(kinds, written, strict=True)}
     means = mean_over_sequences(results, list(VARIANTS))
     metrics = {"sequences": results, "mean": means}
     write_text_atomically(out_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
@@ -223,15 +277,29 @@ def _unevaluated_figures(reason: str, fps: float | None, run_dir: Path) -> dict:
     return {**run_figures({}, fps, str(run_dir)), "evaluation_error": reason}
 
 
-def _collected_run(run_dir: Path) -> tuple[str, Path | None, str, int, dict]:
-    """(sequence name, its groundtruth.txt, variant, RANSAC seed, figures) of an existing run folder."""
+class CollectedRun(NamedTuple):
+    """An existing run folder given to `compare`, and its figures."""
+
+    sequence_path: Path
+    """The sequence it ran on (absolute, as its summary.json says)."""
+    name: str
+    """That sequence's name (meta.yaml's, or its folder's)."""
+    groundtruth: Path
+    """The sequence's groundtruth.txt (which may not exist)."""
+    variant: str
+    ransac_seed: int
+    figures: dict
+
+
+def _collected_run(run_dir: Path) -> CollectedRun:
+    """The sequence, variant, RANSAC seed and figures of an existing run folder."""
     summary = json.loads((run_dir / "summary.json").read_text())
     sequence_path = Path(summary["sequence"])
     name = Sequence(sequence_path).name if sequence_path.is_dir() else sequence_path.name
     groundtruth = sequence_path / "groundtruth.txt"
     variant, seed = _variant_and_seed_of(run_dir)
     figures = _evaluated_figures(run_dir, groundtruth if groundtruth.is_file() else None, summary.get("fps"))
-    return name, groundtruth, variant, seed, figures
+    return CollectedRun(sequence_path, name, groundtruth, variant, seed, figures)
 
 
 def _variant_and_seed_of(run_dir: Path) -> tuple[str, int]:

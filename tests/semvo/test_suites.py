@@ -154,3 +154,33 @@ def test_compare_runs_again_into_its_own_folder(tmp_path):
         assert result.returncode == 0, result.stderr
     runs = sorted(folder.name for folder in (tmp_path / "cmp" / "runs").iterdir())
     assert runs == [f"campus-dynamic-1-{variant}" for variant in ("both", "consistency", "none", "policy")]
+
+
+def test_compare_keeps_two_sequences_of_one_name_apart(tmp_path):
+    """day1/rec and day2/rec have the same folder name and the same meta.yaml name: each gets
+    its own run folders and its own section, named by the end of its path that tells them apart."""
+    inputs = [_first_frames_of_the_sample(tmp_path / day / "rec", 15) for day in ("day1", "day2")]
+    result = semvo("compare", *inputs, "--out", tmp_path / "cmp", "--ransac-seeds", "0", "-q")
+    assert result.returncode == 0, result.stderr
+    report = (tmp_path / "cmp" / "report.md").read_text()
+    assert "## day1/rec" in report and "## day2/rec" in report
+    metrics = json.loads((tmp_path / "cmp" / "metrics.json").read_text())
+    assert set(metrics["sequences"]) == {"day1/rec", "day2/rec"}
+    for day, sequence in zip(("day1", "day2"), inputs, strict=True):
+        for variant in ("none", "consistency", "policy", "both"):
+            run = tmp_path / "cmp" / "runs" / f"{day}-rec-{variant}"
+            summary = json.loads((run / "summary.json").read_text())
+            assert summary["sequence"] == str(sequence.resolve())
+
+
+def test_compare_refuses_a_sequence_given_twice(tmp_path):
+    result = semvo("compare", SAMPLE, SAMPLE, "--out", tmp_path / "cmp", "-q")
+    assert result.returncode == 1 and "given twice" in result.stderr and not (tmp_path / "cmp").exists()
+
+
+def test_distinguishing_names_end_each_path_where_it_differs():
+    from semvo.suites import distinguishing_names
+
+    paths = [Path(p) for p in ("/data/day1/rec", "/data/day2/rec", "/data/other", "/x/a/b/c", "/y/a/b/c")]
+    names = ["rec", "rec", "campus", "c", "c"]
+    assert distinguishing_names(paths, names) == ["day1/rec", "day2/rec", "campus", "x/a/b/c", "y/a/b/c"]
