@@ -111,7 +111,8 @@ def _add_compare(commands: Commands) -> None:
         type=Path,
         required=True,
         metavar="DIR",
-        help="writes DIR/report.md, DIR/metrics.json, DIR/plots/*.png (and DIR/runs/)",
+        help="writes DIR/report.md, DIR/metrics.json, DIR/plots/*.png and the runs in DIR/runs/ "
+        "(replaced when compare runs again into DIR)",
     )
     parser.add_argument(
         "--semantics",
