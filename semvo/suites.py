@@ -16,8 +16,11 @@ import json
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 from eval.compare_report import format_compare_report
+from eval.errors import EvalError
+from eval.files import write_text_atomically
 from eval.results_report import format_results
 from eval.suite import averaged_over_seeds, mean_over_sequences, run_figures
 from semvo.config import GATE_PARTS, OdometryConfig, SemanticsMode, make_config, with_semantics
@@ -62,9 +65,55 @@ def variant_config(
     return with_semantics(base, mode, variant, semantics_dir, labels_unfolded)
 
 
+def file_name(sequence_name: str) -> str:
+    """A sequence's name as a file name: `day1/rec` (see `distinguishing_names`) as `day1-rec`."""
+    return sequence_name.replace("/", "-")
+
+
 def run_folder_name(sequence_name: str, variant: str, ransac_seed: int) -> str:
-    """`NAME-VARIANT` for RANSAC seed 0, `NAME-VARIANT-ransacS` for another seed S."""
-    return f"{sequence_name}-{variant}" + (f"-ransac{ransac_seed}" if ransac_seed else "")
+    """`NAME-VARIANT` for RANSAC seed 0, `NAME-VARIANT-ransacS` for another seed S (NAME as a
+    file name, `file_name`)."""
+    return f"{file_name(sequence_name)}-{variant}" + (f"-ransac{ransac_seed}" if ransac_seed else "")
+
+
+def distinguishing_names(paths: list[Path], names: list[str]) -> list[str]:
+    """Each sequence's name in a suite's report and run folders: its own name (meta.yaml's, or
+    its folder's) where no other sequence has it, else the shortest end of its path that no
+    other path of that name ends with (`day1/rec` and `day2/rec`). `paths`: distinct, absolute."""
+    distinct = []
+    for path, name in zip(paths, names, strict=True):
+        namesakes = [other for other, other_name in zip(paths, names, strict=True)
+                     if other_name == name and other != path]
+        if not namesakes:
+            distinct.append(name)
+            continue
+        count = next(count for count in range(1, len(path.parts) + 1)
+                     if all(other.parts[-count:] != path.parts[-count:] for other in namesakes))
+        distinct.append(Path(*path.parts[-count:]).as_posix())
+    return distinct
+
+
+def _names_of_the_sequences(
+    inputs: list[Path], sequences: dict[Path, Sequence], collected: dict[Path, CollectedRun]
+) -> dict[Path, str]:
+    """{sequence folder (absolute): its name in the report (`distinguishing_names`)} of every
+    sequence that compare's `inputs` ran on or will run, in the order of the inputs."""
+    names: dict[Path, str] = {}
+    for path in inputs:
+        if path in sequences:
+            names.setdefault(sequences[path].path.resolve(), sequences[path].name)
+        else:
+            names.setdefault(collected[path].sequence_path, collected[path].name)
+    return dict(zip(names, distinguishing_names(list(names), list(names.values())), strict=True))
+
+
+def _check_given_once(sequence_folders: list[Path]) -> None:
+    """SemvoError when a sequence folder is among the inputs twice (its runs would be one)."""
+    seen: dict[Path, Path] = {}
+    for folder in sequence_folders:
+        if folder.resolve() in seen:
+            raise SemvoError(f"{folder}: given twice (also as {seen[folder.resolve()]})")
+        seen[folder.resolve()] = folder
 
 
 @dataclass(frozen=True)
@@ -99,7 +148,8 @@ def run_suite(
     labels_unfolded: bool = False,
 ) -> Iterator[SuiteRun]:
     """Run every entry with each of its variants (`variant_config` of `base`, labels from `mode`)
-    and each RANSAC seed, into runs_root/NAME-VARIANT[-ransacS]; yields each run as it ends."""
+    and each RANSAC seed, into runs_root/NAME-VARIANT[-ransacS] (replacing the run an earlier
+    suite left there); yields each run as it ends."""
     to_run, done = len(ransac_seeds) * sum(len(entry.variants) for entry in entries), 0
     for entry in entries:
         for variant in entry.variants:
@@ -107,9 +157,10 @@ def run_suite(
             for seed in ransac_seeds:
                 run_dir = runs_root / run_folder_name(entry.name, variant, seed)
                 done += 1
+                # The suite owns its run folders: running it again replaces their runs.
+                label = f"[{done}/{to_run}] {entry.name} {variant} seed {seed}"
                 result = run_and_evaluate(entry.sequence, dataclasses.replace(config, seed=seed), run_dir,
-                                          quiet=quiet, progress_label=f"[{done}/{to_run}] {entry.name} "
-                                                                      f"{variant} seed {seed}")
+                                          quiet=quiet, progress_label=label, overwrite=True)
                 yield SuiteRun(entry, variant, seed, run_dir, result)
 
 
@@ -132,29 +183,34 @@ def compare(
     """Run (or collect) the variants of every input, each once per RANSAC seed (the odometry's
     `seed`; collected run folders keep the seed they ran with); write report.md, metrics.json
     and plots. A sequence's figures are averaged over its seeds. Returns metrics.json's content:
-    {"sequences": {sequence: {variant: figures}}, "mean": {variant: figures}}."""
+    {"sequences": {sequence: {variant: figures}}, "mean": {variant: figures}}, each sequence by
+    a name that tells it apart from the others (`distinguishing_names`), which also names its
+    run folders in out_dir/runs/."""
     from eval.plots import plot_comparison, plot_speed_profiles
 
     _check_ransac_seeds(ransac_seeds)
     base = make_config(preset)
-    sequences = [Sequence(Path(p)) for p in inputs if not _is_run_folder(Path(p))]
+    inputs = [Path(path) for path in inputs]
+    _check_given_once([path for path in inputs if not _is_run_folder(path)])
+    sequences = {path: Sequence(path) for path in inputs if not _is_run_folder(path)}
     gated = variant_config(base, WHOLE_GATE, mode, semantics_dir, labels_unfolded).semantics
-    for sequence in sequences:  # every input and its labels are checked before hours of runs
+    for sequence in sequences.values():  # every input and its labels are checked before hours of runs
         label_reader(sequence, gated)
     out_dir = make_folder(out_dir)
-    by_seed: dict[str, dict[str, dict[int, dict]]] = {}  # sequence -> variant -> seed -> figures
+    collected = {path: _collected_run(path) for path in inputs if path not in sequences}
+    label_of = _names_of_the_sequences(inputs, sequences, collected)
+    # sequence -> variant -> seed -> figures
+    by_seed: dict[str, dict[str, dict[int, dict]]] = {label: {} for label in label_of.values()}
     groundtruths: dict[str, Path | None] = {}
-    for path in map(Path, inputs):
-        if _is_run_folder(path):
-            name, groundtruth, variant, seed, figures = _collected_run(path)
-            groundtruths[name] = groundtruth
-            by_seed.setdefault(name, {}).setdefault(variant, {})[seed] = figures
-        else:
-            sequence = Sequence(path)
-            # Without ground truth (a user's own recording) the report compares smoothness only.
-            groundtruths[sequence.name] = sequence.path / "groundtruth.txt" if sequence.groundtruth else None
-            by_seed.setdefault(sequence.name, {})
-    entries = [SuiteEntry(sequence.name, sequence, VARIANTS) for sequence in sequences]
+    for run in collected.values():
+        groundtruths[label_of[run.sequence_path]] = run.groundtruth
+        by_seed[label_of[run.sequence_path]].setdefault(run.variant, {})[run.ransac_seed] = run.figures
+    entries = []
+    for sequence in sequences.values():
+        label = label_of[sequence.path.resolve()]
+        # Without ground truth (a user's own recording) the report compares smoothness only.
+        groundtruths[label] = sequence.path / "groundtruth.txt" if sequence.groundtruth else None
+        entries.append(SuiteEntry(label, sequence, VARIANTS))
     for run in run_suite(entries, base, ransac_seeds, out_dir / "runs", quiet, mode, semantics_dir,
                          labels_unfolded):
         figures = _run_figures(run.run_dir, groundtruths[run.entry.name], run.result)
@@ -163,25 +219,33 @@ def compare(
         name: {variant: averaged_over_seeds(runs[variant]) for variant in sorted(runs, key=VARIANTS.index)}
         for name, runs in by_seed.items()
     }
-    plotted: dict[str, list[str]] = {}  # sequence -> the plots written for it
+    plotted: dict[str, dict[str, str]] = {}  # sequence -> kind of plot -> its file, from out_dir
     for name, runs in results.items():
-        if NO_GATE not in runs or WHOLE_GATE not in runs:
+        if not all(variant in runs and _all_evaluated(runs[variant]) for variant in (NO_GATE, WHOLE_GATE)):
             continue
         estimates = {
             "without semantics": Path(runs[NO_GATE]["run_dir"]) / "trajectory.txt",
             "with semantics": Path(runs[WHOLE_GATE]["run_dir"]) / "trajectory.txt",
         }
         if groundtruths[name] and groundtruths[name].is_file():
-            plot_comparison(groundtruths[name], estimates, out_dir / "plots", name)
-            plotted[name] = ["topview", "velocity", "error"]
+            written = plot_comparison(groundtruths[name], estimates, out_dir / "plots", file_name(name))
+            kinds = ["topview", "velocity", "error"]
         else:
-            plot_speed_profiles(estimates, out_dir / "plots", name)
-            plotted[name] = ["speed"]
+            written = [plot_speed_profiles(estimates, out_dir / "plots", file_name(name))]
+            kinds = ["speed"]
+        plotted[name] = {kind: path.relative_to(out_dir).as_posix()
+                         for kind, path in zip(kinds, written, strict=True)}
     means = mean_over_sequences(results, list(VARIANTS))
-    (out_dir / "metrics.json").write_text(json.dumps({"sequences": results, "mean": means}, indent=2) + "\n")
+    metrics = {"sequences": results, "mean": means}
+    write_text_atomically(out_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     report = format_compare_report(results, means, mode.value, plotted, list(VARIANTS))
-    (out_dir / "report.md").write_text(report)
-    return {"sequences": results, "mean": means}
+    write_text_atomically(out_dir / "report.md", report)
+    return metrics
+
+
+def _all_evaluated(figures: dict) -> bool:
+    """Whether eval evaluated every run (each RANSAC seed) behind a variant's figures."""
+    return not any(run.get("evaluation_error") for run in figures["runs"].values())
 
 
 def _is_run_folder(path: Path) -> bool:
@@ -190,20 +254,52 @@ def _is_run_folder(path: Path) -> bool:
 
 def _run_figures(run_dir: Path, groundtruth: Path | None, result: RunResult) -> dict:
     """The report's figures of a run just made: its own evaluation, where the runner made one
-    (against ground truth), else one without ground truth (smoothness only) made here."""
-    metrics = result.metrics if result.metrics is not None else evaluate_run(run_dir, groundtruth)
-    return run_figures(metrics, result.summary.get("fps"), str(run_dir))
+    (against ground truth), else one made here (smoothness only, without ground truth)."""
+    if result.evaluation_error is not None:
+        return _unevaluated_figures(result.evaluation_error, result.summary.get("fps"), run_dir)
+    if result.metrics is not None:
+        return run_figures(result.metrics, result.summary.get("fps"), str(run_dir))
+    return _evaluated_figures(run_dir, groundtruth, result.summary.get("fps"))
 
 
-def _collected_run(run_dir: Path) -> tuple[str, Path | None, str, int, dict]:
-    """(sequence name, its groundtruth.txt, variant, RANSAC seed, figures) of an existing run folder."""
+def _evaluated_figures(run_dir: Path, groundtruth: Path | None, fps: float | None) -> dict:
+    """`evaluate_run`'s figures of a run folder; when eval cannot evaluate it (a run too short,
+    a clock that matches no ground truth), no figures and the reason, for the report."""
+    try:
+        metrics = evaluate_run(run_dir, groundtruth)
+    except EvalError as exc:
+        return _unevaluated_figures(str(exc), fps, run_dir)
+    return run_figures(metrics, fps, str(run_dir))
+
+
+def _unevaluated_figures(reason: str, fps: float | None, run_dir: Path) -> dict:
+    """A run's figures when it could not be evaluated: n/a everywhere, `evaluation_error` why."""
+    return {**run_figures({}, fps, str(run_dir)), "evaluation_error": reason}
+
+
+class CollectedRun(NamedTuple):
+    """An existing run folder given to `compare`, and its figures."""
+
+    sequence_path: Path
+    """The sequence it ran on (absolute, as its summary.json says)."""
+    name: str
+    """That sequence's name (meta.yaml's, or its folder's)."""
+    groundtruth: Path
+    """The sequence's groundtruth.txt (which may not exist)."""
+    variant: str
+    ransac_seed: int
+    figures: dict
+
+
+def _collected_run(run_dir: Path) -> CollectedRun:
+    """The sequence, variant, RANSAC seed and figures of an existing run folder."""
     summary = json.loads((run_dir / "summary.json").read_text())
     sequence_path = Path(summary["sequence"])
     name = Sequence(sequence_path).name if sequence_path.is_dir() else sequence_path.name
     groundtruth = sequence_path / "groundtruth.txt"
     variant, seed = _variant_and_seed_of(run_dir)
-    metrics = evaluate_run(run_dir, groundtruth if groundtruth.is_file() else None)
-    return name, groundtruth, variant, seed, run_figures(metrics, summary.get("fps"), str(run_dir))
+    figures = _evaluated_figures(run_dir, groundtruth if groundtruth.is_file() else None, summary.get("fps"))
+    return CollectedRun(sequence_path, name, groundtruth, variant, seed, figures)
 
 
 def _variant_and_seed_of(run_dir: Path) -> tuple[str, int]:
@@ -302,7 +398,7 @@ def bench(
             for run in run_suite(entries, make_config(), ransac_seeds, runs_root, quiet)]
     text = format_results(rows, list(VARIANTS))
     try:
-        results_path.write_text(text)
+        write_text_atomically(results_path, text)
     except OSError as exc:
         raise OutputError(f"{results_path}: cannot write the results ({exc.strerror}); every run's "
                           f"summary.json is kept under {runs_root}") from exc

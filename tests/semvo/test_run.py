@@ -3,8 +3,10 @@
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import cv2
@@ -205,3 +207,172 @@ def test_the_evaluation_behind_the_summary_is_kept(sequence, tmp_path):
     assert result.summary == json.loads((tmp_path / "run" / "summary.json").read_text())
     assert result.summary["ape_trans_rmse_pct"] == result.metrics["ape_trans_rmse_pct"]
     assert "jerk_rms" in result.metrics and "jerk_rms" not in result.summary
+
+
+def test_a_full_disk_is_one_line_naming_the_file_and_leaves_no_empty_summary(sequence, tmp_path, monkeypatch,
+                                                                               capsys):
+    """The disk fills up when summary.json is written: one line naming it, exit 1, and no
+    summary.json of 0 bytes (nor a temporary file) in the run folder."""
+    import errno
+
+    from semvo.cli import main
+
+    real_fsync = os.fsync
+
+    def full_at_the_summary(fd):
+        if "summary.json" in os.readlink(f"/proc/self/fd/{fd}"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", full_at_the_summary)
+    run = tmp_path / "run"
+    assert main(["run", str(sequence), "--out", str(run), "--max-frames", "10", "-q"]) == 1
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and f"{run / 'summary.json'}: No space left on device" in error
+    assert not (run / "summary.json").exists()
+    assert sorted(entry.name for entry in run.iterdir()) == [
+        "config.yaml", "keyframes.txt", "stats.csv", "trajectory.txt"]
+
+
+def test_ground_truth_on_another_clock_keeps_the_run_and_warns(sequence, tmp_path):
+    """Ground truth 100 s after the images' times matches no frame: the evaluation fails, the
+    run does not. Its results are kept, summary.json says why there are no accuracy figures,
+    and `semvo run` warns in one line and exits 0."""
+    shifted = shutil.copytree(sequence, tmp_path / "shifted")
+    rows = np.loadtxt(sequence / "groundtruth.txt")
+    rows[:, 0] += 100.0
+    np.savetxt(shifted / "groundtruth.txt", rows, fmt="%.9f")
+    result = semvo("run", shifted, "--out", tmp_path / "run", "-q")
+    assert result.returncode == 0, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
+    assert "no matching timestamps" in result.stderr and str(tmp_path / "run") in result.stderr
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["ape_trans_rmse_pct"] is None
+    assert "no matching timestamps" in summary["evaluation_error"]
+    assert len(read_trajectory(tmp_path / "run" / "trajectory.txt")) >= 0.9 * FRAMES
+
+
+def test_a_run_into_a_folder_that_holds_files_is_refused_unless_overwrite(sequence, tmp_path):
+    run = tmp_path / "run"
+    assert semvo("run", sequence, "--out", run, "--max-frames", 10, "-q").returncode == 0
+    (run / "run.rrd").write_text("a recording of the old run")
+    before = {entry.name: entry.read_bytes() for entry in run.iterdir()}
+    again = semvo("run", sequence, "--out", run, "--max-frames", 12, "-q")
+    assert again.returncode == 1 and len(again.stderr.strip().splitlines()) == 1
+    assert f"{run}: the folder exists and is not empty" in again.stderr and "--overwrite" in again.stderr
+    assert {entry.name: entry.read_bytes() for entry in run.iterdir()} == before
+    replaced = semvo("run", sequence, "--out", run, "--max-frames", 12, "--overwrite", "-q")
+    assert replaced.returncode == 0, replaced.stderr
+    assert not (run / "run.rrd").exists(), "a file of the old run stayed"
+    assert sorted(entry.name for entry in run.iterdir()) == [
+        "config.yaml", "keyframes.txt", "stats.csv", "summary.json", "trajectory.txt"]
+    assert json.loads((run / "summary.json").read_text())["frames"] == 12
+
+
+def test_overwrite_replaces_only_a_run_folder(sequence, tmp_path):
+    (tmp_path / "notes.txt").write_text("not a run")
+    result = semvo("run", sequence, "--out", tmp_path, "--overwrite", "-q")
+    assert result.returncode == 1 and "holds no run" in result.stderr
+    assert (tmp_path / "notes.txt").read_text() == "not a run"
+
+
+def test_a_second_run_into_a_locked_folder_is_refused(sequence, tmp_path):
+    """While a run writes into its folder (flock on RUN_DIR/.lock), another is refused in one
+    line naming the folder, and the folder is left to the first."""
+    import fcntl
+
+    run = tmp_path / "run"
+    run.mkdir()
+    with open(run / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        lock.write("4242\n")
+        lock.flush()
+        result = semvo("run", sequence, "--out", run, "--overwrite", "-q")
+    assert result.returncode == 1 and len(result.stderr.strip().splitlines()) == 1
+    assert f"{run}: another semvo process (pid 4242) is writing into this folder" in result.stderr
+    assert [entry.name for entry in run.iterdir()] == [".lock"]
+
+
+@pytest.mark.parametrize("inside", [".", "runs/a"])
+def test_a_run_folder_inside_the_sequence_is_refused(sequence, tmp_path, inside):
+    copy = shutil.copytree(sequence, tmp_path / "seq")
+    result = semvo("run", copy, "--out", copy / inside, "-q")
+    assert result.returncode == 1 and "inside the sequence" in result.stderr
+    assert not (copy / "runs").exists() and not (copy / "config.yaml").exists()
+
+
+SAMPLE = REPO_ROOT / "sequences" / "sample"
+
+
+def _children(pid: int) -> list[int]:
+    """The ids of the processes whose parent is `pid` (from /proc)."""
+    children = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            parent = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, IndexError, ValueError):  # the process ended while being read
+            continue
+        if parent == pid:
+            children.append(int(stat.parent.name))
+    return children
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def _start_run_and_wait_for_poses(out: Path) -> tuple[subprocess.Popen, list[int]]:
+    """`semvo run` on the sample, once its checkpoint holds 10 poses; with its worker's pid."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "semvo.cli", "run", str(SAMPLE), "--out", str(out), "-q"],
+        cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    deadline = time.monotonic() + 120
+    trajectory = out / "trajectory.txt"
+    while not (trajectory.is_file() and len(trajectory.read_text().splitlines()) >= 10):
+        assert process.poll() is None and time.monotonic() < deadline, process.communicate()
+        time.sleep(0.05)
+    assert not (out / "summary.json").exists(), "the run ended before it could be killed"
+    return process, _children(process.pid)
+
+
+@pytest.mark.slow
+def test_sigterm_ends_a_run_as_ctrl_c_does(tmp_path):
+    out = tmp_path / "run"
+    process, workers = _start_run_and_wait_for_poses(out)
+    assert workers, "the bundle adjustments' worker runs beside the odometry"
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 128 + signal.SIGTERM and "Traceback" not in stderr
+    assert stderr.strip() == "semvo run: terminated (SIGTERM)"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and "SIGTERM" in summary["error"] and summary["frames"] < 100
+    assert len(read_trajectory(out / "trajectory.txt")) >= 10
+    assert len((out / "stats.csv").read_text().splitlines()) == summary["frames"] + 1
+    assert not (out / ".lock").exists()
+    assert not any(_alive(pid) for pid in workers)
+
+
+@pytest.mark.slow
+def test_sigkill_leaves_the_poses_so_far_and_no_worker(tmp_path):
+    out = tmp_path / "run"
+    process, workers = _start_run_and_wait_for_poses(out)
+    assert workers
+    process.kill()
+    process.communicate(timeout=60)
+    deadline = time.monotonic() + 10
+    while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_alive(pid) for pid in workers), "the worker outlived the killed run"
+    # what was settled is there, whole: the checkpointed poses, the stats rows, the configuration
+    assert len(read_trajectory(out / "trajectory.txt")) >= 10
+    assert len(read_trajectory(out / "keyframes.txt")) >= 2
+    assert len((out / "stats.csv").read_text().splitlines()) >= 10
+    assert (out / "config.yaml").is_file() and not (out / "summary.json").exists()
+    # the kernel dropped the killed run's lock: the folder can take a new run
+    again = semvo("run", SAMPLE, "--out", out, "--overwrite", "--max-frames", 5, "-q")
+    assert again.returncode == 0, again.stderr

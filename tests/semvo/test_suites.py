@@ -100,11 +100,12 @@ def test_the_gate_reads_label_ids_through_the_sequences_own_class_table(tmp_path
     for path in (renumbered / "semantics").glob("*.png"):
         cv2.imwrite(str(path), lookup[cv2.imread(str(path), cv2.IMREAD_UNCHANGED)])
     for name, folder in (("original", SAMPLE), ("renumbered", renumbered)):
-        result = semvo("run", folder, "--semantics", "gt", "--out", tmp_path / name, "--max-frames", 40, "-q")
+        out = tmp_path / f"{name}-run"  # beside the sequence: a run folder may not lie inside it
+        result = semvo("run", folder, "--semantics", "gt", "--out", out, "--max-frames", 40, "-q")
         assert result.returncode == 0, result.stderr
-    original = (tmp_path / "original" / "trajectory.txt").read_text()
-    assert (tmp_path / "renumbered" / "trajectory.txt").read_text() == original
-    rows = (tmp_path / "renumbered" / "stats.csv").read_text().split()[1:]
+    original = (tmp_path / "original-run" / "trajectory.txt").read_text()
+    assert (tmp_path / "renumbered-run" / "trajectory.txt").read_text() == original
+    rows = (tmp_path / "renumbered-run" / "stats.csv").read_text().split()[1:]
     rejected = [int(row.split(",")[4]) for row in rows]
     assert sum(rejected) > 0  # the gate did drop tracks, by the renumbered ids
 
@@ -114,3 +115,72 @@ def test_compare_numbers_its_runs_in_the_progress_bars(tmp_path):
     assert result.returncode == 0, result.stderr
     for k, variant in enumerate(("none", "consistency", "policy", "both"), start=1):
         assert f"[{k}/4] campus-dynamic-1 {variant} seed 0" in result.stderr
+
+
+def test_compare_on_a_sequence_too_short_to_track_reports_why_not_a_traceback(tmp_path):
+    """15 frames of the sample are too few for the odometry to start: every run is kept, and
+    the report gives n/a and the reason for each run instead of a traceback."""
+    short = _first_frames_of_the_sample(tmp_path / "short", 15)
+    result = semvo("compare", short, "--out", tmp_path / "cmp", "--ransac-seeds", "0", "-q")
+    assert result.returncode == 0, result.stderr
+    assert "Traceback" not in result.stderr
+    report = (tmp_path / "cmp" / "report.md").read_text()
+    assert "| none | n/a |" in report
+    assert "Not evaluated: `none` seed 0:" in report and "no poses" in report
+    runs = json.loads((tmp_path / "cmp" / "metrics.json").read_text())["sequences"]["campus-dynamic-1"]
+    assert "no poses" in runs["both"]["runs"]["0"]["evaluation_error"]
+    assert (tmp_path / "cmp" / "runs" / "campus-dynamic-1-both" / "summary.json").is_file()
+
+
+def _first_frames_of_the_sample(folder: Path, frames: int) -> Path:
+    """A copy of the sample's first `frames` frames (images, labels, times, ground truth)."""
+    (folder / "images").mkdir(parents=True)
+    (folder / "semantics").mkdir()
+    for name in ("calib.yaml", "meta.yaml"):
+        shutil.copy(SAMPLE / name, folder)
+    for name in ("times.txt", "groundtruth.txt"):
+        (folder / name).write_text("".join((SAMPLE / name).read_text().splitlines(keepends=True)[:frames]))
+    for index in range(frames):
+        shutil.copy(SAMPLE / "images" / f"{index:06d}.jpg", folder / "images")
+        shutil.copy(SAMPLE / "semantics" / f"{index:06d}.png", folder / "semantics")
+    return folder
+
+
+def test_compare_runs_again_into_its_own_folder(tmp_path):
+    """compare owns DIR/runs/: running it again replaces the runs it left there, nothing else."""
+    short = _first_frames_of_the_sample(tmp_path / "short", 15)
+    for _ in range(2):
+        result = semvo("compare", short, "--out", tmp_path / "cmp", "--ransac-seeds", "0", "-q")
+        assert result.returncode == 0, result.stderr
+    runs = sorted(folder.name for folder in (tmp_path / "cmp" / "runs").iterdir())
+    assert runs == [f"campus-dynamic-1-{variant}" for variant in ("both", "consistency", "none", "policy")]
+
+
+def test_compare_keeps_two_sequences_of_one_name_apart(tmp_path):
+    """day1/rec and day2/rec have the same folder name and the same meta.yaml name: each gets
+    its own run folders and its own section, named by the end of its path that tells them apart."""
+    inputs = [_first_frames_of_the_sample(tmp_path / day / "rec", 15) for day in ("day1", "day2")]
+    result = semvo("compare", *inputs, "--out", tmp_path / "cmp", "--ransac-seeds", "0", "-q")
+    assert result.returncode == 0, result.stderr
+    report = (tmp_path / "cmp" / "report.md").read_text()
+    assert "## day1/rec" in report and "## day2/rec" in report
+    metrics = json.loads((tmp_path / "cmp" / "metrics.json").read_text())
+    assert set(metrics["sequences"]) == {"day1/rec", "day2/rec"}
+    for day, sequence in zip(("day1", "day2"), inputs, strict=True):
+        for variant in ("none", "consistency", "policy", "both"):
+            run = tmp_path / "cmp" / "runs" / f"{day}-rec-{variant}"
+            summary = json.loads((run / "summary.json").read_text())
+            assert summary["sequence"] == str(sequence.resolve())
+
+
+def test_compare_refuses_a_sequence_given_twice(tmp_path):
+    result = semvo("compare", SAMPLE, SAMPLE, "--out", tmp_path / "cmp", "-q")
+    assert result.returncode == 1 and "given twice" in result.stderr and not (tmp_path / "cmp").exists()
+
+
+def test_distinguishing_names_end_each_path_where_it_differs():
+    from semvo.suites import distinguishing_names
+
+    paths = [Path(p) for p in ("/data/day1/rec", "/data/day2/rec", "/data/other", "/x/a/b/c", "/y/a/b/c")]
+    names = ["rec", "rec", "campus", "c", "c"]
+    assert distinguishing_names(paths, names) == ["day1/rec", "day2/rec", "campus", "x/a/b/c", "y/a/b/c"]
