@@ -1,4 +1,5 @@
-"""`semvo info`: what a sequence holds, and with --check whether every file of it reads."""
+"""`semvo info`: what a sequence holds, and with --check whether every file of it reads; for a ROS
+bag, its image and pose topics."""
 
 from __future__ import annotations
 
@@ -12,21 +13,51 @@ def add_commands(commands: Commands) -> None:
     """Add `info`."""
     parser = commands.add(
         "info",
-        "describe a sequence: frames, duration, camera, what it contains",
-        "semvo info sequences/sample",
+        "describe a sequence (frames, duration, camera, what it contains) or a ROS bag (its image and "
+        "pose topics)",
+        "semvo info sequences/sample\n  semvo info run.bag",
         info,
     )
-    parser.add_argument("sequence", type=Path, help="sequence folder (see sequences/README.md)")
+    parser.add_argument("sequence", type=Path,
+                        help="sequence folder (see sequences/README.md), or a ROS 1 .bag / ROS 2 bag folder")
     parser.add_argument(
         "--check",
         action="store_true",
-        help="also read every image, label and depth file to find unreadable ones",
+        help="also read every image, label and depth file to find unreadable ones (sequences)",
     )
+
+
+def bag_info(args: argparse.Namespace) -> int:
+    """The image and pose topics of a bag: message counts, rates, encodings."""
+    from semvo.errors import SequenceError
+    from semvo.io.rosbag import Bag
+
+    if args.check:
+        raise SequenceError(f"{args.sequence}: --check reads sequence folders; convert the bag first "
+                            "(semvo convert)")
+    with Bag(args.sequence) as bag:
+        rows = [("topic", "type", "messages", "rate (Hz)", "encoding")]
+        rows += [(s.topic, s.msgtype, str(s.count), f"{s.rate_hz:.2f}", s.encoding or "-")
+                 for s in bag.summaries()]
+    if len(rows) == 1:
+        print(f"{args.sequence}: no image or pose topics")
+        return 0
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    for row in rows:
+        print("  ".join(f"{cell:<{width}}" for cell, width in zip(row, widths, strict=True)).rstrip())
+    print("rates are messages over the whole bag's duration")
+    return 0
+
+
 def info(args: argparse.Namespace, quiet: bool = False) -> int:
     import numpy as np
     from tqdm import tqdm
 
     from semvo.io import Sequence
+    from semvo.io.rosbag import is_bag
+
+    if is_bag(args.sequence):
+        return bag_info(args)
 
     sequence = Sequence(args.sequence)
     camera = sequence.camera

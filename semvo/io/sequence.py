@@ -61,7 +61,7 @@ class Frame:
 
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".webm", ".m4v", ".mpg", ".mpeg", ".h264", ".h265")
-"""Video files that `semvo from-video` converts, named in the error for a video given as a sequence."""
+"""Video files that `semvo convert` converts, named in the error for a video given as a sequence."""
 
 
 class Sequence:
@@ -73,10 +73,13 @@ class Sequence:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
+        recorded = self._recording_kind()
+        if recorded is not None:
+            options = " --topic TOPIC" if recorded == "bag" else ""
+            raise SequenceError(f"{self.path}: a {recorded}, not a sequence folder: convert it with "
+                                f"`semvo convert {self.path} OUT_DIR{options} --calib CALIB`")
         if self.path.is_file():
-            hint = (f": convert the video with `semvo from-video {self.path} OUT_DIR --calib CALIB`"
-                    if self.path.suffix.lower() in VIDEO_SUFFIXES else " (see sequences/README.md)")
-            raise SequenceError(f"{self.path}: a file, not a sequence folder{hint}")
+            raise SequenceError(f"{self.path}: a file, not a sequence folder (see sequences/README.md)")
         if not self.path.is_dir():
             raise SequenceError(f"{self.path}: sequence folder not found")
         self.notes: list[str] = []
@@ -102,6 +105,15 @@ class Sequence:
             self._estimate_annulus()
 
     # --- opening ----------------------------------------------------------------------------
+    def _recording_kind(self) -> str | None:
+        """'video' or 'bag' for a recording that `semvo convert` turns into a sequence."""
+        if self.path.is_file() and self.path.suffix.lower() in VIDEO_SUFFIXES:
+            return "video"
+        if (self.path.is_file() and self.path.suffix.lower() in (".bag", ".db3", ".mcap")) or (
+                self.path.is_dir() and (self.path / "metadata.yaml").is_file()):
+            return "bag"
+        return None
+
     def _read_meta(self) -> dict:
         path = self.path / "meta.yaml"
         if not path.is_file():

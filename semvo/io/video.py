@@ -1,4 +1,4 @@
-"""Turn a video file of a recorded run into a semvo sequence folder (`semvo from-video`).
+"""Turn a video file of a recorded run into a semvo sequence folder (`semvo convert`).
 
 The frames are decoded with OpenCV (its FFmpeg backend reads mp4, avi, mkv, mov, ...) and written
 as images/000000.jpg, ... with times.txt from the video's own frame timestamps, the camera's
@@ -81,7 +81,7 @@ def video_to_sequence(
             shutil.copyfile(mask_path, out_dir / "mask.png")
         nominal_rate = rate_hz or (video_fps if video_fps > 0 else 0.0)
         meta = {"name": video_path.stem, "rate_hz": float(nominal_rate / every) if nominal_rate else 10.0,
-                "description": f"converted from {video_path.name} by semvo from-video (1 frame in {every}, "
+                "description": f"converted from {video_path.name} by semvo convert (1 frame in {every}, "
                                f"from {start_s:g} s of video time on)"}
         (out_dir / "meta.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
         total = None

@@ -1,4 +1,4 @@
-"""`semvo from-video`: a video file of a recorded run becomes a sequence folder."""
+"""`semvo convert` (alias `from-video`): a video file of a recorded run becomes a sequence folder."""
 
 import json
 from pathlib import Path
@@ -110,10 +110,10 @@ def test_bad_input_is_one_line_exit_1(sample_video, tmp_path, capsys, make_input
     assert message in err and len(err.strip().splitlines()) == 1
 
 
-def test_a_video_given_as_a_sequence_is_pointed_to_from_video(sample_video, capsys):
+def test_a_video_given_as_a_sequence_is_pointed_to_convert(sample_video, capsys):
     assert main(["run", str(sample_video)]) == 1
     err = capsys.readouterr().err
-    assert "a file, not a sequence folder: convert the video with `semvo from-video" in err
+    assert "a video, not a sequence folder: convert it with `semvo convert" in err
 
 
 def test_the_command_writes_a_sequence_that_runs(sample_video, tmp_path, capsys):
