@@ -42,7 +42,7 @@ class BagWriter:
     def __exit__(self, *exc_info) -> None:
         self.writer.close()
 
-    def _header(self, stamp_ns: int, frame_id: str = "cam"):
+    def header(self, stamp_ns: int, frame_id: str = "cam"):
         types = self.store.types
         stamp = types["builtin_interfaces/msg/Time"](sec=stamp_ns // NS, nanosec=stamp_ns % NS)
         if self.kind == "ros1":
@@ -72,7 +72,7 @@ class BagWriter:
         data = np.ascontiguousarray(pixels).view(np.uint8).reshape(-1)
         height, width = image_rgb.shape[:2]
         message = self.store.types["sensor_msgs/msg/Image"](
-            header=self._header(stamp_ns), height=height, width=width, encoding=encoding, is_bigendian=0,
+            header=self.header(stamp_ns), height=height, width=width, encoding=encoding, is_bigendian=0,
             step=data.size // height, data=data)
         self.write(topic, message, stamp_ns if log_ns is None else log_ns)
 
@@ -80,7 +80,7 @@ class BagWriter:
         ok, data = cv2.imencode(suffix, cv2.cvtColor(image_rgb, cv2.COLOR_RGB2BGR))
         assert ok
         message = self.store.types["sensor_msgs/msg/CompressedImage"](
-            header=self._header(stamp_ns), format=suffix.lstrip(".").replace("jpg", "jpeg"),
+            header=self.header(stamp_ns), format=suffix.lstrip(".").replace("jpg", "jpeg"),
             data=data.reshape(-1))
         self.write(topic, message, stamp_ns)
 
@@ -92,7 +92,7 @@ class BagWriter:
 
     def pose(self, topic: str, stamp_ns: int, position_xyz, quaternion_xyzw) -> None:
         message = self.store.types["geometry_msgs/msg/PoseStamped"](
-            header=self._header(stamp_ns, "world"), pose=self._pose(position_xyz, quaternion_xyzw))
+            header=self.header(stamp_ns, "world"), pose=self._pose(position_xyz, quaternion_xyzw))
         self.write(topic, message, stamp_ns)
 
     def odometry(self, topic: str, stamp_ns: int, position_xyz, quaternion_xyzw) -> None:
@@ -103,7 +103,7 @@ class BagWriter:
         zero = types["geometry_msgs/msg/Vector3"](0.0, 0.0, 0.0)
         twist = types["geometry_msgs/msg/TwistWithCovariance"](
             twist=types["geometry_msgs/msg/Twist"](linear=zero, angular=zero), covariance=covariance)
-        message = types["nav_msgs/msg/Odometry"](header=self._header(stamp_ns, "world"), child_frame_id="cam",
+        message = types["nav_msgs/msg/Odometry"](header=self.header(stamp_ns, "world"), child_frame_id="cam",
                                                  pose=pose, twist=twist)
         self.write(topic, message, stamp_ns)
 
@@ -111,7 +111,7 @@ class BagWriter:
         """A tf2_msgs/TFMessage of (parent, child, translation xyz, rotation xyzw) transforms."""
         types = self.store.types
         stamped = [types["geometry_msgs/msg/TransformStamped"](
-            header=self._header(stamp_ns, parent), child_frame_id=child,
+            header=self.header(stamp_ns, parent), child_frame_id=child,
             transform=types["geometry_msgs/msg/Transform"](
                 translation=types["geometry_msgs/msg/Vector3"](*map(float, t)),
                 rotation=types["geometry_msgs/msg/Quaternion"](*map(float, q))))
