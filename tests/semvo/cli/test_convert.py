@@ -100,3 +100,18 @@ def test_a_source_of_no_known_kind_is_named(tmp_path, capsys):
     (tmp_path / "folder").mkdir()
     assert main(["convert", str(tmp_path / "folder"), str(tmp_path / "seq")]) == 1
     assert "folder: not a recording semvo converts" in _one_line_error(capsys)
+
+
+@pytest.mark.parametrize("kind", ["ros1", "sqlite3", "mcap"])
+def test_a_truncated_bag_is_one_line_naming_it(tmp_path, capsys, kind):
+    """rosbags needs a bag's index (ROS 1), its database (sqlite3) or its summary (mcap) intact:
+    a bag cut in half is refused whole, in one line."""
+    path = bag_path(tmp_path, kind)
+    with BagWriter(path, kind) as writer:
+        for i in range(10):
+            writer.image("/camera/image_raw", STAMPS_NS[0] + i * NS // 10, frame_image(i))
+    storage = path if path.is_file() else next(p for p in path.iterdir() if p.suffix in (".db3", ".mcap"))
+    storage.write_bytes(storage.read_bytes()[: storage.stat().st_size // 2])
+    calib = str(pinhole_calib(tmp_path / "calib.yaml"))
+    assert main(["-q", "convert", str(path), str(tmp_path / "seq"), "--calib", calib]) == 1
+    assert f"{path}: cannot read the bag (" in _one_line_error(capsys)
