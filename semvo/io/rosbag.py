@@ -64,17 +64,11 @@ class Bag:
             # ROS 2 bags may lack their message definitions: Humble's are the default ones
             self._reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
             self._reader.open()
-        except Exception as exc:
-            self._raise_unreadable(exc)
+        except reader_errors() as exc:
+            raise self._unreadable(exc) from exc
 
-    def _raise_unreadable(self, exc: Exception, where: str = "") -> None:
-        from rosbags.highlevel import AnyReaderError
-        from rosbags.rosbag1 import ReaderError as Ros1Error
-        from rosbags.rosbag2 import ReaderError as Ros2Error
-
-        if isinstance(exc, (AnyReaderError, Ros1Error, Ros2Error, OSError)):
-            raise SequenceError(f"{self.path}: cannot read the bag{where} ({exc})") from exc
-        raise exc
+    def _unreadable(self, exc: Exception, where: str = "") -> SequenceError:
+        return SequenceError(f"{self.path}: cannot read the bag{where} ({exc})")
 
     def __enter__(self) -> Bag:
         return self
@@ -141,8 +135,8 @@ class Bag:
                 stamp_ns = stamp_to_ns(message.header.stamp)
                 if stamps.accept(index, stamp_ns):
                     yield index, stamp_ns, message
-        except Exception as exc:
-            self._raise_unreadable(exc, f" after message {index} of {topic}")
+        except reader_errors() as exc:
+            raise self._unreadable(exc, f" after message {index} of {topic}") from exc
 
     def poses(self, topic: str, frames: tuple[str, str] | None = None) -> Trajectory:
         """The poses of a ground-truth topic, time-sorted (s): T_parent_child of each message.
@@ -166,12 +160,21 @@ class Bag:
                 for stamp_ns, T in _message_poses(message, msgtype, frames):
                     stamps.append(ns_to_s(stamp_ns))
                     poses.append(T)
-        except Exception as exc:
-            self._raise_unreadable(exc, f" on {topic}")
+        except reader_errors() as exc:
+            raise self._unreadable(exc, f" on {topic}") from exc
         if not poses:
             which = f" from {frames[0]} to {frames[1]}" if is_tf else ""
             raise SequenceError(f"{self.path}: no pose{which} on {topic}")
         return sorted_samples(np.array(stamps), np.array(poses), f"{self.path} {topic}")
+
+
+def reader_errors() -> tuple[type[Exception], ...]:
+    """What rosbags raises for a bag it cannot read (and the file system's errors)."""
+    from rosbags.highlevel import AnyReaderError
+    from rosbags.rosbag1 import ReaderError as Ros1Error
+    from rosbags.rosbag2 import ReaderError as Ros2Error
+
+    return AnyReaderError, Ros1Error, Ros2Error, OSError
 
 
 def stamp_to_ns(stamp) -> int:
