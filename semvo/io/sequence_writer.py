@@ -111,9 +111,13 @@ class SequenceWriter:
             self._times_file.close()
         count = len(self.times_s)
         discard_frames_from(self.out_dir, count)
-        if count == 0:
+        if count == 0:  # nothing worth keeping: the folder is left as it was found
             if self._created:
                 shutil.rmtree(self.out_dir)
+            else:
+                shutil.rmtree(self.out_dir / "images")
+                (self.out_dir / "calib.yaml").unlink()
+                (self.out_dir / "times.txt").unlink()
             if exc_type is None:
                 raise SequenceError(f"{self.source}: no frame to write")
             return

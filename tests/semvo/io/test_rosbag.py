@@ -166,6 +166,10 @@ def test_bad_bags_name_the_problem(tmp_path):
     with pytest.raises(SequenceError, match=r"image is 96x72, the calibration is for 64x48"):
         bag_to_sequence(bag, tmp_path / "c", pinhole_calib(tmp_path / "small.yaml", 64, 48))
     assert not (tmp_path / "c").exists()
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(SequenceError, match=r"image is 96x72"):
+        bag_to_sequence(bag, tmp_path / "empty", pinhole_calib(tmp_path / "small.yaml", 64, 48))
+    assert not any((tmp_path / "empty").iterdir())  # left as it was found
     other = _write(tmp_path / "yuv.bag", "ros1", encoding="yuv422", groundtruth=False)
     with pytest.raises(SequenceError, match=r"message 0: image encoding 'yuv422' is not supported"):
         bag_to_sequence(other, tmp_path / "d", calib)
