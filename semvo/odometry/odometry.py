@@ -56,9 +56,7 @@ from semvo.odometry.state import (
     State,
     TrackedFrame,
     TrackState,
-    as_result,
-    frame_poses,
-    keyframe_poses,
+    world_trajectory,
 )
 from semvo.odometry.tracking import PoseTracker
 
@@ -393,30 +391,14 @@ class Odometry:
         """All poses estimated so far (valid at any moment, also after a failure); applies the
         pending bundle adjustment first (`finish`)."""
         self.finish()
-        frames, keyframes = [], []
-        for segment in self.segments:
-            optimised = keyframe_poses(segment)
-            sim3 = segment.sim3_world_seg
-            for kf in segment.keyframes:
-                keyframes.append((kf.frame_index, kf.t, sim3.apply_pose(optimised[kf.kf_id])))
-            for frame_index, t, T_seg_cam in frame_poses(segment, optimised):
-                frames.append((frame_index, t, sim3.apply_pose(T_seg_cam)))
-        return as_result(frames, keyframes)
+        return world_trajectory(self.segments, refined=True)
 
     def poses_so_far(self) -> OdometryResult:
         """The poses estimated so far as they stand: every keyframe at its window estimate, the
         frames attached to them, without the pose graph's refinement and without applying the
         bundle adjustment still pending. Taking them changes nothing that the odometry computes
         afterwards, so a run may checkpoint them at any moment; `result` gives the refined ones."""
-        frames, keyframes = [], []
-        for segment in self.segments:
-            estimates = {kf.kf_id: kf.T_seg_cam for kf in segment.keyframes}
-            sim3 = segment.sim3_world_seg
-            for kf in segment.keyframes:
-                keyframes.append((kf.frame_index, kf.t, sim3.apply_pose(kf.T_seg_cam)))
-            for frame_index, t, T_seg_cam in frame_poses(segment, estimates):
-                frames.append((frame_index, t, sim3.apply_pose(T_seg_cam)))
-        return as_result(frames, keyframes)
+        return world_trajectory(self.segments, refined=False)
 
 
 REFERENCE_PIXELS = 1280 * 960

@@ -214,3 +214,20 @@ def as_result(frames: list, keyframes: list) -> OdometryResult:
         return indices, times, poses
 
     return OdometryResult(*stack(frames), *stack(keyframes))
+
+
+def world_trajectory(segments: list[Segment], refined: bool) -> OdometryResult:
+    """The poses T_world_cam of every frame and keyframe of `segments`: with `refined`, the
+    keyframes from the pose graph (`keyframe_poses`), else at their window estimates."""
+    frames, keyframes = [], []
+    for segment in segments:
+        if refined:
+            keyframe_poses_seg = keyframe_poses(segment)
+        else:
+            keyframe_poses_seg = {kf.kf_id: kf.T_seg_cam for kf in segment.keyframes}
+        sim3 = segment.sim3_world_seg
+        for kf in segment.keyframes:
+            keyframes.append((kf.frame_index, kf.t, sim3.apply_pose(keyframe_poses_seg[kf.kf_id])))
+        for frame_index, t, T_seg_cam in frame_poses(segment, keyframe_poses_seg):
+            frames.append((frame_index, t, sim3.apply_pose(T_seg_cam)))
+    return as_result(frames, keyframes)
