@@ -68,7 +68,7 @@ class InlineSolver:
         self.close()
 
 
-def _pack_problem(problem: WindowProblem) -> dict:
+def pack_problem(problem: WindowProblem) -> dict:
     """The problem with its points and observations as a few arrays: pickling thousands of [3]
     arrays one by one would cost the tracking process several milliseconds per submission.
     Poses stay separate arrays: gtsam's are Fortran-ordered, and numpy's matrix products round
@@ -89,7 +89,8 @@ def _pack_problem(problem: WindowProblem) -> dict:
     }
 
 
-def _unpack_problem(packed: dict) -> WindowProblem:
+def unpack_problem(packed: dict) -> WindowProblem:
+    """The problem `pack_problem` packed, with the same values and array layouts."""
     return WindowProblem(
         poses_T_seg_cam=packed["poses_T_seg_cam"],
         fixed_keyframes=packed["fixed_keyframes"],
@@ -122,11 +123,11 @@ def _unpack_result(packed: dict) -> WindowResult:
 
 
 def _pack_job(problem: Job):
-    return problem if isinstance(problem, ReposeJob) else _pack_problem(problem)
+    return problem if isinstance(problem, ReposeJob) else pack_problem(problem)
 
 
 def _unpack_job(packed) -> Job:
-    return packed if isinstance(packed, ReposeJob) else _unpack_problem(packed)
+    return packed if isinstance(packed, ReposeJob) else unpack_problem(packed)
 
 
 def _pack_job_result(result: JobResult):
@@ -216,6 +217,11 @@ class ProcessSolver(InlineSolver):
     def wait_ready(self, timeout_s: float) -> bool:
         """Wait up to `timeout_s` for the worker to start; whether it runs."""
         return self._worker_ready(timeout_s)
+
+    @property
+    def worker_pid(self) -> int | None:
+        """The worker process's id (None when it could not start), to watch or stop it from outside."""
+        return self._process.pid
 
     def _worker_ready(self, timeout_s: float = 0.0) -> bool:
         if self._failed:

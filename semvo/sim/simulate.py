@@ -181,7 +181,7 @@ SINGLE_THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS
 
 
 @contextlib.contextmanager
-def _single_threaded_children() -> Iterator[None]:
+def single_threaded_children() -> Iterator[None]:
     """Processes started inside this context get one BLAS / OpenMP thread each (read when a
     library loads, so it must be in the environment the process starts with); the parent's
     environment is restored on exit. Values the user set are kept."""
@@ -244,7 +244,7 @@ def simulate_sequence(scenario: Scenario, out_dir: Path, frames: int, seed: int,
             _record(writer, results, frames, progress)
         else:
             context = multiprocessing.get_context("spawn")  # no fork: Embree's threads do not survive it
-            with _single_threaded_children(), ProcessPoolExecutor(workers, mp_context=context,
+            with single_threaded_children(), ProcessPoolExecutor(workers, mp_context=context,
                                                                   initializer=_init_worker,
                                                                   initargs=(settings,)) as pool:
                 try:

@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
+import os
+import signal
 
 import numpy as np
 import pytest
 
 from semvo.backend import WindowConfig, WindowProblem, optimize_window
 from semvo.backend.repose import ReposeJob, run_repose_job
-from semvo.backend.solver import InlineSolver, ProcessSolver, _pack_problem, _unpack_problem
+from semvo.backend.solver import InlineSolver, ProcessSolver, pack_problem, unpack_problem
 from semvo.geometry import make_transform, so3_exp
 
 
@@ -39,7 +41,7 @@ def _assert_identical(first, second) -> None:
 
 def test_packing_a_problem_keeps_every_value_and_layout(sim, rng):
     problem = _problem(sim, rng)
-    unpacked = _unpack_problem(_pack_problem(problem))
+    unpacked = unpack_problem(pack_problem(problem))
     _assert_identical(optimize_window(problem), optimize_window(unpacked))
     for kf_id, T in problem.poses_T_seg_cam.items():
         assert unpacked.poses_T_seg_cam[kf_id].flags.f_contiguous == T.flags.f_contiguous
@@ -79,7 +81,7 @@ def test_a_dead_worker_is_replaced_by_solving_here(sim, rng):
     with ProcessSolver() as solver:
         solver.wait_ready(timeout_s=60.0)
         ticket = solver.submit(problem, WindowConfig())
-        solver._process.kill()  # mid-job
+        os.kill(solver.worker_pid, signal.SIGKILL)  # mid-job
         _assert_identical(solver.collect(ticket), expected)
         later = solver.submit(problem, WindowConfig())
         assert not later.remote
@@ -126,7 +128,7 @@ def test_a_dead_worker_hands_every_job_in_flight_back(sim, rng):
     with ProcessSolver() as solver:
         solver.wait_ready(timeout_s=60.0)
         first, second = solver.submit(job), solver.submit(problem, WindowConfig())
-        solver._process.kill()
+        os.kill(solver.worker_pid, signal.SIGKILL)
         for got, wanted in zip(solver.collect(first), run_repose_job(job), strict=True):
             assert np.array_equal(got, wanted)
         assert not second.remote

@@ -2,7 +2,7 @@
 
 import os
 
-from semvo.sim.simulate import _single_threaded_children
+from semvo.sim.simulate import single_threaded_children
 
 
 def test_render_workers_start_with_one_blas_thread(monkeypatch):
@@ -10,7 +10,7 @@ def test_render_workers_start_with_one_blas_thread(monkeypatch):
     a value the user set is kept and the parent's environment is restored."""
     monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
     monkeypatch.setenv("OMP_NUM_THREADS", "3")
-    with _single_threaded_children():
+    with single_threaded_children():
         assert os.environ["OPENBLAS_NUM_THREADS"] == "1"
         assert os.environ["OMP_NUM_THREADS"] == "3"
     assert "OPENBLAS_NUM_THREADS" not in os.environ and os.environ["OMP_NUM_THREADS"] == "3"
