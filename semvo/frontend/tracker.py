@@ -68,6 +68,9 @@ class TrackerConfig:
     occluders that KLT and the forward-backward check lock onto. 0 turns the check off."""
     ncc_window_px: int = 11
     """Side of the square patch of the appearance check, pixels."""
+    reuse_patches: bool = True
+    """The appearance check keeps each survivor's new patch as the next frame's old one instead
+    of sampling it again from the previous image: the same result with less work."""
     ncc_blur_sigma_px: float = 0.0
     """The appearance check compares patches of the images smoothed by a Gaussian of this sigma
     (pixels; 0: unsmoothed). A corner that the detector does not refine (`subpixel` off) has
@@ -469,7 +472,8 @@ class FeatureTracker:
         ok &= np.linalg.norm(pb - start, axis=1) <= self.config.fb_threshold_px
         ok &= self._inside(p1, ok)
         if self.config.min_ncc > 0:
-            self._appearance_check(prev_ncc, start, ncc_image, old, p1, ok, use_cache=not derotated)
+            use_cache = self.config.reuse_patches and not derotated
+            self._appearance_check(prev_ncc, start, ncc_image, old, p1, ok, use_cache=use_cache)
         self.lost_ids = old.ids[~ok]
         tracks = old.select(ok)
         tracks.frame = frame
