@@ -188,6 +188,15 @@ def _make(texture: Texture, rng: np.random.Generator) -> np.ndarray:
         img[(np.abs(xs) < 0.4) & (np.abs(ys) < 0.12)] = np.float32([0.10, 0.10, 0.12])
         img[radius >= 0.9] = np.float32([0.35, 0.35, 0.38])
         return img * (1.0 + 0.03 * fine[:, :, None])
+    return _make_vehicle_or_person_part(texture, rng, fine, mid, coarse)
+
+
+def _make_vehicle_or_person_part(
+    texture: Texture, rng: np.random.Generator, fine: np.ndarray, mid: np.ndarray, coarse: np.ndarray
+) -> np.ndarray:
+    """`_make` for the textures of vehicles, people and street furniture, from the tile's noise
+    layers (`fine`, `mid`, `coarse`, [TILE, TILE] each)."""
+    S = TILE
     if texture is Texture.CAR_PAINT:
         # the body side is the tile's first 0.68 m (87 texels) from the bottom: a dark reflected
         # ground below, a bright reflected sky band at the shoulder with buildings and trees in
