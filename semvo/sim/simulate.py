@@ -49,14 +49,19 @@ def pal_camera(width: int, height: int) -> Camera:
                       source=f"{BASE_CALIBRATION} scaled to {width}x{height}")
 
 
+MIN_SIDE_PX, MAX_SIDE_PX = 16, 8192
+"""The image sizes `semvo simulate` renders (a 40000x30000 frame would need tens of GB)."""
+
+
 def parse_resolution(text: str) -> tuple[int, int]:
     """'WxH' -> (W, H); raises SemvoError."""
     try:
         width, height = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise SemvoError(f"resolution '{text}' must look like WIDTHxHEIGHT, e.g. 1280x960") from None
-    if width <= 0 or height <= 0:
-        raise SemvoError(f"resolution '{text}' must be positive")
+    if not (MIN_SIDE_PX <= width <= MAX_SIDE_PX and MIN_SIDE_PX <= height <= MAX_SIDE_PX):
+        raise SemvoError(f"resolution '{text}': width and height must be from {MIN_SIDE_PX} to "
+                         f"{MAX_SIDE_PX} px")
     return width, height
 
 

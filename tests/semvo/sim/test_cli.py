@@ -48,12 +48,15 @@ def test_simulate_list(capsys):
     (["--scenario", "moon-base"], "unknown scenario"),
     (["--resolution", "big"], "WIDTHxHEIGHT"),
     (["--resolution", "300x300"], "4:3"),
+    (["--resolution", "40000x30000"], "width and height must be from 16 to 8192 px"),
+    (["--resolution", "0x0"], "width and height must be from 16 to 8192 px"),
     (["--agent-density", "-2"], "--agent-density"),
 ])
 def test_simulate_bad_input_is_one_line_exit_1(tmp_path, capsys, args, message):
     assert main(["simulate", str(tmp_path / "out"), "--frames", "1", *args]) == 1
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()  # refused before any folder is made
 
 
 def test_simulate_refuses_a_non_empty_folder(tmp_path, capsys):
