@@ -132,7 +132,7 @@ class Sequence:
                 raise SequenceError(f"{path}: '{key}' must be text, got {type(value).__name__} {value!r}")
         unknown = set(meta) - META_KEYS
         if unknown:
-            raise SequenceError(f"{path}: unknown key(s) {', '.join(sorted(unknown))} "
+            raise SequenceError(f"{path}: unknown key(s) {', '.join(sorted(map(str, unknown)))} "
                                 f"(known: {', '.join(sorted(META_KEYS))})")
         return meta
 
@@ -175,7 +175,11 @@ class Sequence:
         if not path.is_file():
             return np.arange(len(self.image_paths), dtype=np.float64) / self.rate_hz
         times, numbers = [], []
-        for number, line in enumerate(path.read_text().splitlines(), start=1):
+        try:
+            text = path.read_text(encoding="utf-8-sig")
+        except UnicodeDecodeError:
+            raise SequenceError(f"{path}: not a text file (it is not UTF-8)") from None
+        for number, line in enumerate(text.splitlines(), start=1):
             if not line.strip() or line.lstrip().startswith("#"):
                 continue
             text = line.split()[0]
