@@ -7,6 +7,7 @@ nested aliases expand into gigabytes ("billion laughs"). No file semvo writes us
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import yaml
@@ -52,3 +53,10 @@ def read_yaml(path: Path) -> object:
     except OSError as exc:
         raise ValueError(exc.strerror or str(exc)) from None
     return parse_yaml(text)
+
+
+def parse_opencv_yaml(text: str) -> object:
+    """`parse_yaml` of an OpenCV FileStorage file: its `%YAML:1.0` directive and its
+    `!!opencv-matrix` tags, valid for OpenCV but not for a YAML 1.1 parser, are dropped first."""
+    text = re.sub(r"^%YAML:\d\.\d\s*$", "", text, count=1, flags=re.MULTILINE)
+    return parse_yaml(text.replace("!!opencv-matrix", ""))

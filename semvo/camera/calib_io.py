@@ -11,7 +11,6 @@ Accepted inputs:
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import yaml
@@ -20,7 +19,7 @@ from semvo.camera.base import Camera
 from semvo.camera.ocam import OCamCamera
 from semvo.camera.pinhole import PinholeCamera
 from semvo.errors import CalibrationError
-from semvo.yaml_io import parse_yaml
+from semvo.yaml_io import parse_opencv_yaml
 
 MODELS = ("ocam", "pinhole")
 
@@ -45,12 +44,8 @@ def load_calibration(path: str | Path) -> Camera:
 
 
 def _parse_yaml(path: Path, text: str) -> dict:
-    # OpenCV FileStorage files start with a %YAML:1.0 directive and tag matrices
-    # `!!opencv-matrix`; both are valid for OpenCV but not for a YAML 1.1 parser.
-    text = re.sub(r"^%YAML:1\.0\s*$", "", text, count=1, flags=re.MULTILINE)
-    text = text.replace("!!opencv-matrix", "")
     try:
-        data = parse_yaml(text)
+        data = parse_opencv_yaml(text)
     except ValueError as exc:
         raise CalibrationError(f"{path}: not valid YAML ({exc})") from exc
     if not isinstance(data, dict):

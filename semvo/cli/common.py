@@ -51,6 +51,13 @@ class Commands:
         return self._subparsers.add_parser(name, **parser_options)
 
 
+def add_forwarding(commands: Commands, name: str, handler: Handler, help_text: str) -> None:
+    """A command whose every word, --help included, goes to another program's parser (the
+    handler's `args.args`): no word starts with NUL, so none is taken as an option here."""
+    parser = commands.add_parser(name, handler, help=help_text, add_help=False, prefix_chars="\0")
+    parser.add_argument("args", nargs=argparse.REMAINDER)
+
+
 def add_ransac_seeds(parser: argparse.ArgumentParser, help_text: str) -> None:
     """`--ransac-seeds SEED...` (default 0 1): the odometry's seeds to run each configuration with."""
     parser.add_argument("--ransac-seeds", type=int, nargs="+", default=[0, 1], metavar="SEED", help=help_text)

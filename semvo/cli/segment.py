@@ -5,20 +5,17 @@ from __future__ import annotations
 
 import argparse
 
-from semvo.cli.common import Commands
+from semvo.cli.common import Commands, add_forwarding
 
 
 def add_commands(commands: Commands) -> None:
     """Add `train-seg`."""
-    parser = commands.add_parser(
+    add_forwarding(
+        commands,
         "train-seg",
         train_segmentation,
-        help="train the segmentation network (SwaftNet, DS-PASS) on CamVid, simulated or other label folders",
-        add_help=False,
-        # Every word after `train-seg`, --help included, goes to the training's own parser.
-        prefix_chars="\0",
+        "train the segmentation network (SwaftNet, DS-PASS) on CamVid, simulated or other label folders",
     )
-    parser.add_argument("args", nargs=argparse.REMAINDER)
 
 
 def train_segmentation(args: argparse.Namespace, quiet: bool = False) -> int:

@@ -25,7 +25,7 @@ from semvo.io.images import read_image
 from semvo.io.sequence_writer import SequenceWriter, check_new_folder, check_selection
 from semvo.io.stamps import DEFAULT_MAX_GAP_S, StampFilter, ns_to_s, pose_matrix, sorted_samples
 from semvo.io.trajectory import Trajectory
-from semvo.yaml_io import parse_yaml
+from semvo.yaml_io import parse_opencv_yaml
 
 GROUNDTRUTH_FILES = ("state_groundtruth_estimate0/data.csv", "mocap0/data.csv")
 READABLE_DISTORTIONS = ("radial-tangential", "radtan", "none")
@@ -45,11 +45,8 @@ def read_sensor_yaml(path: Path) -> dict:
     """A sensor.yaml as a mapping (its OpenCV `%YAML:1.0` header, when there is one, dropped)."""
     if not path.is_file():
         raise SequenceError(f"{path}: sensor.yaml not found (it holds the camera's extrinsics T_BS)")
-    text = path.read_text()
-    if text.startswith("%YAML:"):
-        text = text.split("\n", 1)[1] if "\n" in text else ""
     try:
-        data = parse_yaml(text)
+        data = parse_opencv_yaml(path.read_text())
     except ValueError as exc:
         raise SequenceError(f"{path}: {exc}") from None
     if not isinstance(data, dict):
