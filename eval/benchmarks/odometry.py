@@ -41,7 +41,7 @@ def run_once(
     sequence = Sequence(sequence_path)
     overrides = load_overrides(config_file) if config_file is not None else None
     config = with_semantics(make_config(preset, overrides, str(config_file)), semantics, gate)
-    return run_sequence(sequence, config, out, quiet=True)
+    return run_sequence(sequence, config, out, quiet=True, overwrite=True)  # the benchmark owns its runs
 
 
 def decode_rate(sequence_path: Path) -> float:

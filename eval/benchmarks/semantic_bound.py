@@ -106,7 +106,7 @@ def run_variant(variant: str, scene: Path, twin: Path, oracle: Path, out: Path,
     else:
         path, config = scene, with_semantics(make_config(), "gt", variant)
     config = dataclasses.replace(config, seed=ransac_seed)
-    return run_sequence(Sequence(path), config, out, quiet=True)
+    return run_sequence(Sequence(path), config, out, quiet=True, overwrite=True)  # the study owns its runs
 
 
 def main(argv=None) -> int:
