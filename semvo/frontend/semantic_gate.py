@@ -76,15 +76,29 @@ class SemanticGateConfig:
     are still dropped at once. Class ids tell what *can* move; this lets the geometry tell what
     does, so parked cars (near, static, high-parallax structure) keep serving. Off by default
     (eval/STUDIES.md, section `semantics.gate.policy_verifies_motion`)."""
+    verified_classes: tuple[str, ...] | None = None
+    """With `policy_verifies_motion`, the dynamic classes whose tracks go on probation; the other
+    dynamic classes in `drop_classes` are dropped at once. None: every dynamic class there."""
+    probation_by_object: bool = False
+    """With `policy_verifies_motion`, an object is caught moving as a whole: when at least
+    `object_caught_tracks` of the probation tracks in one connected region of a verified class
+    (8-connected in the frame's label map), or a quarter of them, are caught in a frame, every
+    probation track in that region is caught with them (DS-SLAM's moving-consistency per object)."""
+    object_caught_tracks: int = 2
+    """Caught tracks that make their whole object caught (`probation_by_object`)."""
 
     def __post_init__(self):
         if self.window_px < 0:
             raise ValueError(f"window_px must be >= 0, got {self.window_px}")
         if self.max_inconsistent_frames < 1:
             raise ValueError(f"max_inconsistent_frames must be >= 1, got {self.max_inconsistent_frames}")
+        if self.object_caught_tracks < 1:
+            raise ValueError(f"object_caught_tracks must be >= 1, got {self.object_caught_tracks}")
         object.__setattr__(self, "policy_mode", PolicyMode(self.policy_mode))
         if self.drop_classes is not None:
             object.__setattr__(self, "drop_classes", tuple(self.drop_classes))
+        if self.verified_classes is not None:
+            object.__setattr__(self, "verified_classes", tuple(self.verified_classes))
 
 
 @dataclass(frozen=True)
@@ -97,6 +111,9 @@ class GateResult:
     rejected: number of tracks rejected by semantics this frame.
     on_probation: bool [N], usable, but of a dynamic class that the policy keeps only while the
         geometry shows it static (`policy_verifies_motion`).
+    object_ids: int32 [N], with `probation_by_object`, the object (connected region of verified
+        classes in this frame's label map, ids from 1) that a probation track's pixel is on; 0 for
+        no object, and everywhere without `probation_by_object`.
     """
 
     usable: np.ndarray
@@ -104,11 +121,13 @@ class GateResult:
     dropped_by_policy: np.ndarray
     rejected: int
     on_probation: np.ndarray
+    object_ids: np.ndarray
 
     @classmethod
     def pass_all(cls, n: int) -> GateResult:
         nothing = np.zeros(n, dtype=bool)
-        return cls(np.ones(n, dtype=bool), nothing, nothing.copy(), 0, nothing.copy())
+        return cls(np.ones(n, dtype=bool), nothing, nothing.copy(), 0, nothing.copy(),
+                   np.zeros(n, dtype=np.int32))
 
 
 def _single_class(sets: np.ndarray) -> np.ndarray:
@@ -174,18 +193,24 @@ class SemanticGate:
             raise ValueError(f"drop_classes {unknown} not in {class_table.source} "
                              f"(classes: {', '.join(sorted(known))})")
         self.drop_names = tuple(names)
+        verified = self.config.verified_classes
+        if verified is not None:
+            wrong = [name for name in verified if name not in names or not class_table[name].dynamic]
+            if wrong:
+                raise ValueError(f"verified_classes {wrong}: not dynamic classes of drop_classes "
+                                 f"({', '.join(names)})")
         self._drop_label = np.zeros(256, dtype=bool)
         self._drop_bits = np.uint64(0)
-        self._probation_label = np.zeros(256, dtype=bool)  # dropped classes that can move
-        self._drop_static_bits = np.uint64(0)
+        self._probation_label = np.zeros(256, dtype=bool)  # dropped classes verified by geometry
+        self._drop_at_once_bits = np.uint64(0)
         for name in names:
             cls = class_table[name]
             self._drop_label[cls.id] = True
             self._drop_bits |= self.bit_of_label[cls.id]
-            if cls.dynamic:
+            if cls.dynamic and (verified is None or name in verified):
                 self._probation_label[cls.id] = True
             else:
-                self._drop_static_bits |= self.bit_of_label[cls.id]
+                self._drop_at_once_bits |= self.bit_of_label[cls.id]
 
     def update(self, tracks: Tracks, labels_annular: np.ndarray | None) -> GateResult:
         """Read this frame's labels for the tracks, update their semantic state, give the verdict.
@@ -204,7 +229,21 @@ class SemanticGate:
         fresh = np.flatnonzero(tracks.labelled_frame != tracks.frame)
         if len(fresh):
             self._observe(tracks, labels_annular, fresh)
-        return self._verdict(tracks)
+        verdict = self._verdict(tracks)
+        if self.config.probation_by_object and verdict.on_probation.any():
+            verdict.object_ids[verdict.on_probation] = self._objects_at(
+                labels_annular, tracks.pixels[verdict.on_probation])
+        return verdict
+
+    def _objects_at(self, labels: np.ndarray, pixels: np.ndarray) -> np.ndarray:
+        """int32 [N]: the 8-connected region of verified-class pixels (ids from 1, 0 = none) at
+        each of `pixels` [N, 2] (x, y), rounded."""
+        verified = self._probation_label[labels].view(np.uint8)
+        _, regions = cv2.connectedComponents(verified, connectivity=8, ltype=cv2.CV_32S)
+        height, width = labels.shape
+        cols = np.clip(np.rint(pixels[:, 0]).astype(np.intp), 0, width - 1)
+        rows = np.clip(np.rint(pixels[:, 1]).astype(np.intp), 0, height - 1)
+        return regions[rows, cols]
 
     def agrees(self, ref_set: np.ndarray, pixels: np.ndarray,
                labels_annular: np.ndarray | None) -> np.ndarray:
@@ -270,7 +309,7 @@ class SemanticGate:
         if self.config.class_policy:
             if self.config.policy_mode is PolicyMode.WINDOW:
                 dropped = (tracks.ref_set & self._drop_bits) != 0
-                movable = dropped & ((tracks.ref_set & self._drop_static_bits) == 0)
+                movable = dropped & ((tracks.ref_set & self._drop_at_once_bits) == 0)
             else:
                 dropped = self._drop_label[tracks.ref_label]
                 movable = self._probation_label[tracks.ref_label]
@@ -278,7 +317,8 @@ class SemanticGate:
                 probation = movable
                 dropped = dropped & ~movable
         rejected = inconsistent | dropped
-        return GateResult(~rejected, inconsistent, dropped, int(rejected.sum()), probation & ~rejected)
+        return GateResult(~rejected, inconsistent, dropped, int(rejected.sum()), probation & ~rejected,
+                          np.zeros(n, dtype=np.int32))
 
 
 class MotionProbation:
@@ -286,19 +326,32 @@ class MotionProbation:
     while the geometry shows them static, and those caught moving, which are dropped for good.
 
     The gate names the tracks on probation each frame (`GateResult.on_probation`); the odometry
-    reports a probation track whose landmark disagrees with the geometry (`catch`).
+    reports a probation track whose landmark disagrees with the geometry (`catch`). With
+    `object_caught_tracks` (the gate's `probation_by_object`), the catches of one frame are
+    pooled per object (`GateResult.object_ids` of that frame): an object with at least that many
+    caught tracks, or with a quarter of its probation tracks caught, is caught whole at the next
+    `note`, so a moving car goes at once rather than track by track.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, object_caught_tracks: int | None = None) -> None:
+        self._object_caught_tracks = object_caught_tracks
         self._movable_ids: set[int] = set()  # by the latest verdict
         self._caught_ids: set[int] = set()
+        self._object_of: dict[int, int] = {}  # probation track id -> its object, latest verdict
+        self._caught_since_note: list[int] = []
 
     def note(self, ids: np.ndarray, gate: GateResult) -> np.ndarray:
         """Update the movable set from this frame's verdict on the tracks `ids` [N]; returns
         bool [N], the tracks caught moving earlier (to be dropped)."""
+        if self._caught_since_note:
+            self._catch_objects()
         if gate.on_probation.any() or self._movable_ids:
             self._movable_ids.difference_update(ids[gate.usable & ~gate.on_probation].tolist())
             self._movable_ids.update(ids[gate.on_probation].tolist())
+        if self._object_caught_tracks is not None:
+            on_object = gate.on_probation & (gate.object_ids > 0)
+            self._object_of = dict(zip(ids[on_object].tolist(), gate.object_ids[on_object].tolist(),
+                                       strict=True))
         if not self._caught_ids:
             return np.zeros(len(ids), dtype=bool)
         return np.isin(ids, np.fromiter(self._caught_ids, np.int64))
@@ -310,7 +363,26 @@ class MotionProbation:
             return False
         self._movable_ids.discard(track_id)
         self._caught_ids.add(track_id)
+        if self._object_caught_tracks is not None:
+            self._caught_since_note.append(track_id)
         return True
+
+    def _catch_objects(self) -> None:
+        """Catch every probation track of the objects that enough of this frame's catches fell on."""
+        caught, self._caught_since_note = self._caught_since_note, []
+        members: dict[int, list[int]] = {}
+        for track_id, object_id in self._object_of.items():
+            members.setdefault(object_id, []).append(track_id)
+        hits: dict[int, int] = {}
+        for track_id in caught:
+            if track_id in self._object_of:
+                hits[self._object_of[track_id]] = hits.get(self._object_of[track_id], 0) + 1
+        for object_id, count in hits.items():
+            if count >= self._object_caught_tracks or 4 * count >= len(members[object_id]):
+                for track_id in members[object_id]:
+                    if track_id in self._movable_ids:
+                        self._movable_ids.discard(track_id)
+                        self._caught_ids.add(track_id)
 
     def forget(self, track_ids: list[int]) -> None:
         """The tracks `track_ids` were removed from the tracker: no need to recognise them again."""

@@ -93,7 +93,10 @@ class Odometry:
         """What the last frame looked like to the odometry (for viewers)."""
         self.map = OdometryMap(config.keyframes)
         self.motion = MotionPrior(config.tracking.reattach_speed_window_s)
-        self.probation = MotionProbation()
+        gate_config = config.semantics.gate
+        self.probation = MotionProbation(
+            gate_config.object_caught_tracks if gate_config.probation_by_object else None
+        )
         self.initializer = Initializer(config, self.ransac)
         self.pose_tracker = PoseTracker(config.tracking, self.ransac, config.seed)
         self.keyframes = KeyframeSchedule(config.keyframes)
@@ -194,6 +197,10 @@ class Odometry:
         bearings = self.camera.unproject(tracks.pixels.astype(np.float64))
         gate = self.gate.update(tracks, frame.semantics)
         caught = self.probation.note(ids, gate)
+        if caught.any() and self.map.segments:
+            # Caught with their object: their landmarks leave the map as a caught track's do.
+            for track_id in ids[caught].tolist():
+                self.map.current.points_seg.pop(track_id, None)
         if self.config.semantics.release_rejected_tracks:
             # Rejected for good: give their share of the feature budget to usable corners.
             self.tracker.remove(gate.inconsistent | gate.dropped_by_policy | caught)

@@ -7,6 +7,8 @@ from semvo.classes import UNKNOWN_LABEL
 from semvo.frontend import (
     DetectorConfig,
     FeatureTracker,
+    GateResult,
+    MotionProbation,
     PolicyMode,
     SemanticGate,
     SemanticGateConfig,
@@ -15,7 +17,7 @@ from semvo.frontend import (
     sample_label_sets,
 )
 
-ROAD, BUILDING, CAR, SKY = 0, 6, 12, 16
+ROAD, BUILDING, CAR, PERSON, SKY = 0, 6, 12, 13, 16
 
 
 def split_labels(boundary_col, left=CAR, right=ROAD, shape=(120, 160)) -> np.ndarray:
@@ -174,6 +176,64 @@ def test_policy_that_verifies_motion_puts_movable_classes_on_probation(class_tab
     # Probation is the policy's: with the policy off, or verification off, nobody is on it.
     for config in (SemanticGateConfig(policy_verifies_motion=True, class_policy=False), SemanticGateConfig()):
         assert not SemanticGate(config, class_table).update(start(pixels), labels).on_probation.any()
+
+
+def test_verified_classes_choose_which_movable_classes_go_on_probation(class_table):
+    """With verified_classes=("car",) a car waits for the geometry's verdict, a person is dropped
+    at once; a verified class must be a dynamic class the policy drops."""
+    labels = np.full((120, 160), ROAD, dtype=np.uint8)
+    labels[60:90, 20:60] = CAR
+    labels[60:90, 100:120] = PERSON
+    config = SemanticGateConfig(policy_verifies_motion=True, consistency=False, verified_classes=["car"])
+    pixels = [[40.0, 75.0], [110.0, 75.0], [80.0, 20.0]]  # car, person, road
+    result = SemanticGate(config, class_table).update(start(pixels), labels)
+    np.testing.assert_array_equal(result.usable, [True, False, True])
+    np.testing.assert_array_equal(result.on_probation, [True, False, False])
+    for wrong in (["road"], ["sky"], ["unicorn"]):
+        with pytest.raises(ValueError, match="verified_classes"):
+            SemanticGate(SemanticGateConfig(policy_verifies_motion=True, verified_classes=wrong), class_table)
+
+
+def test_objects_are_the_connected_regions_of_verified_classes(class_table):
+    labels = np.full((120, 160), ROAD, dtype=np.uint8)
+    labels[60:90, 20:60] = CAR
+    labels[60:90, 100:140] = CAR
+    config = SemanticGateConfig(policy_verifies_motion=True, consistency=False, probation_by_object=True)
+    pixels = [[25.0, 65.0], [55.0, 85.0], [105.0, 65.0], [80.0, 20.0]]
+    objects = SemanticGate(config, class_table).update(start(pixels), labels).object_ids
+    assert objects[0] == objects[1] > 0 and objects[2] > 0 and objects[2] != objects[0]
+    assert objects[3] == 0  # road: not on probation
+    plain = SemanticGateConfig(policy_verifies_motion=True, consistency=False)
+    assert not SemanticGate(plain, class_table).update(start(pixels), labels).object_ids.any()
+
+
+def _probation_verdict(objects) -> GateResult:
+    n = len(objects)
+    objects = np.asarray(objects, dtype=np.int32)
+    return GateResult(np.ones(n, bool), np.zeros(n, bool), np.zeros(n, bool), 0, objects > 0, objects)
+
+
+def test_an_object_is_caught_whole_when_enough_of_its_tracks_are():
+    """Tracks 0-7 on object 1, 8-11 on object 2, 12 not on probation: two catches on object 1
+    catch all of it at the next frame; one catch on object 2 (a quarter of it) catches it too;
+    without pooling per object only the caught tracks go."""
+    ids = np.arange(13)
+    objects = [1] * 8 + [2] * 4 + [0]
+    for pooled, expected in ((True, list(range(12))), (False, [0, 1, 8])):
+        probation = MotionProbation(2 if pooled else None)
+        probation.note(ids, _probation_verdict(objects))
+        assert probation.catch(0) and probation.catch(1) and probation.catch(8)
+        assert not probation.catch(12)  # not on probation
+        caught = probation.note(ids, _probation_verdict(objects))
+        assert np.flatnonzero(caught).tolist() == expected
+
+
+def test_one_catch_on_a_large_object_is_not_enough():
+    ids = np.arange(10)
+    probation = MotionProbation(2)
+    probation.note(ids, _probation_verdict([1] * 10))
+    probation.catch(3)
+    assert np.flatnonzero(probation.note(ids, _probation_verdict([1] * 10))).tolist() == [3]
 
 
 def test_policy_modes_at_a_silhouette(class_table):
