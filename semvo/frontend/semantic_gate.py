@@ -25,6 +25,7 @@ after a keyframe replenishment) only reads labels for the tracks not yet labelle
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -86,12 +87,20 @@ class SemanticGateConfig:
     probation track in that region is caught with them (DS-SLAM's moving-consistency per object)."""
     object_caught_tracks: int = 2
     """Caught tracks that make their whole object caught (`probation_by_object`)."""
+    mover_margin_px: int = 0
+    """With the class policy on, a track is dropped when a pixel of a dynamic class that the
+    policy drops at once (not one on probation) lies within this many pixels of it: a static
+    point beside a moving object is about to be occluded or dragged along its silhouette (a
+    T-junction, which keeps the static class in its label window), and a network's boundaries
+    of people are a few pixels off. 0: off."""
 
     def __post_init__(self):
         if self.window_px < 0:
             raise ValueError(f"window_px must be >= 0, got {self.window_px}")
         if self.max_inconsistent_frames < 1:
             raise ValueError(f"max_inconsistent_frames must be >= 1, got {self.max_inconsistent_frames}")
+        if self.mover_margin_px < 0:
+            raise ValueError(f"mover_margin_px must be >= 0, got {self.mover_margin_px}")
         if self.object_caught_tracks < 1:
             raise ValueError(f"object_caught_tracks must be >= 1, got {self.object_caught_tracks}")
         object.__setattr__(self, "policy_mode", PolicyMode(self.policy_mode))
@@ -202,15 +211,17 @@ class SemanticGate:
         self._drop_label = np.zeros(256, dtype=bool)
         self._drop_bits = np.uint64(0)
         self._probation_label = np.zeros(256, dtype=bool)  # dropped classes verified by geometry
+        self._mover_label = np.zeros(256, dtype=bool)  # dynamic classes dropped at once
         self._drop_at_once_bits = np.uint64(0)
         for name in names:
             cls = class_table[name]
             self._drop_label[cls.id] = True
             self._drop_bits |= self.bit_of_label[cls.id]
-            if cls.dynamic and (verified is None or name in verified):
+            if cls.dynamic and self.config.policy_verifies_motion and (verified is None or name in verified):
                 self._probation_label[cls.id] = True
             else:
                 self._drop_at_once_bits |= self.bit_of_label[cls.id]
+                self._mover_label[cls.id] = cls.dynamic
 
     def update(self, tracks: Tracks, labels_annular: np.ndarray | None) -> GateResult:
         """Read this frame's labels for the tracks, update their semantic state, give the verdict.
@@ -230,10 +241,35 @@ class SemanticGate:
         if len(fresh):
             self._observe(tracks, labels_annular, fresh)
         verdict = self._verdict(tracks)
+        margin = self.config.mover_margin_px
+        if self.config.class_policy and margin > 0 and len(tracks):
+            near = self._near_movers(labels_annular, tracks.pixels, margin) & verdict.usable
+            if near.any():
+                verdict = dataclasses.replace(
+                    verdict,
+                    usable=verdict.usable & ~near,
+                    dropped_by_policy=verdict.dropped_by_policy | near,
+                    rejected=verdict.rejected + int(near.sum()),
+                    on_probation=verdict.on_probation & ~near,
+                )
         if self.config.probation_by_object and verdict.on_probation.any():
             verdict.object_ids[verdict.on_probation] = self._objects_at(
                 labels_annular, tracks.pixels[verdict.on_probation])
         return verdict
+
+    def _near_movers(self, labels: np.ndarray, pixels: np.ndarray, margin: int) -> np.ndarray:
+        """bool [N]: whether a pixel of a dynamic class dropped at once lies within `margin` px
+        (a square window) of each of `pixels` [N, 2] (x, y), rounded."""
+        movers = self._mover_label[labels].view(np.uint8)
+        if not movers.any():
+            return np.zeros(len(pixels), dtype=bool)
+        near = cv2.dilate(movers, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8))
+        height, width = labels.shape
+        finite = np.all(np.isfinite(pixels), axis=1)
+        pixels = np.where(finite[:, None], pixels, 0.0)
+        cols = np.clip(np.rint(pixels[:, 0]).astype(np.intp), 0, width - 1)
+        rows = np.clip(np.rint(pixels[:, 1]).astype(np.intp), 0, height - 1)
+        return (near[rows, cols] > 0) & finite
 
     def _objects_at(self, labels: np.ndarray, pixels: np.ndarray) -> np.ndarray:
         """int32 [N]: the 8-connected region of verified-class pixels (ids from 1, 0 = none) at

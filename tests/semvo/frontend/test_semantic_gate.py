@@ -1,5 +1,7 @@
 """The semantic gate: label consistency across frames (robust at boundaries) and class policy."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -205,6 +207,24 @@ def test_objects_are_the_connected_regions_of_verified_classes(class_table):
     assert objects[3] == 0  # road: not on probation
     plain = SemanticGateConfig(policy_verifies_motion=True, consistency=False)
     assert not SemanticGate(plain, class_table).update(start(pixels), labels).object_ids.any()
+
+
+def test_tracks_beside_a_mover_are_dropped_within_the_margin(class_table):
+    """mover_margin_px=4: road tracks 3 px from a person go, 6 px away they stay; a parked car on
+    probation is no mover, so its neighbours stay; off (0), nothing beside a person goes."""
+    labels = np.full((120, 160), ROAD, dtype=np.uint8)
+    labels[40:80, 40:60] = PERSON
+    labels[40:80, 100:130] = CAR
+    pixels = [[63.0, 60.0], [66.0, 60.0], [50.0, 36.0], [97.0, 60.0], [50.0, 60.0]]
+    config = SemanticGateConfig(consistency=False, policy_verifies_motion=True, verified_classes=["car"],
+                                mover_margin_px=4)
+    result = SemanticGate(config, class_table).update(start(pixels), labels)
+    np.testing.assert_array_equal(result.usable, [False, True, False, True, False])
+    np.testing.assert_array_equal(result.dropped_by_policy, [True, False, True, False, True])
+    assert result.rejected == 3
+    off = dataclasses.replace(config, mover_margin_px=0)
+    np.testing.assert_array_equal(SemanticGate(off, class_table).update(start(pixels), labels).usable,
+                                  [True, True, True, True, False])
 
 
 def _probation_verdict(objects) -> GateResult:
