@@ -58,6 +58,8 @@ _STREAMS = {NoiseKind.BOUNDARY: 1, NoiseKind.BLOBS: 2, NoiseKind.FLICKER: 3, Noi
 
 
 def _rng(seed: int, kind: NoiseKind, *keys: int) -> np.random.Generator:
+    """The generator of (seed, kind, keys), keys >= 0. Trailing zeros do not change numpy's seed
+    ([s, k] and [s, k, 0] give one stream), so the streams of one kind differ in a leading key."""
     if seed < 0:
         raise SemvoError(f"label noise: seed must be >= 0, got {seed}")
     return np.random.default_rng([seed, _STREAMS[kind], *keys])
@@ -84,8 +86,8 @@ def shift_boundaries(labels: np.ndarray, classes: ClassTable, seed: int, frame: 
     """
     ids = _class_ids(classes)
     rank = np.zeros(256, dtype=np.int64)
-    rank[ids] = _rng(seed, NoiseKind.BOUNDARY).permutation(len(ids)) + 1
-    shift = int(_rng(seed, NoiseKind.BOUNDARY, frame).integers(shift_px[0], shift_px[1] + 1))
+    rank[ids] = _rng(seed, NoiseKind.BOUNDARY, 0).permutation(len(ids)) + 1
+    shift = int(_rng(seed, NoiseKind.BOUNDARY, 1, frame).integers(shift_px[0], shift_px[1] + 1))
     label_rank = rank[labels]
     valid = labels != UNKNOWN_LABEL
     out = labels.copy()
