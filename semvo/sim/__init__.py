@@ -19,6 +19,7 @@ Modules, in the order data flows:
   simulate.py   one run: Simulation (world, agents, motion) and simulate_sequence (worker processes)
   cli.py        `semvo simulate`
   preview.py    label maps in class colours, overlays (docs pictures)
+  label_noise.py  gt labels corrupted as a segmentation network errs (`semvo corrupt-labels`)
 Apart from the street simulator: cylinder.py, a real panorama on a cylinder (real texture with
 exact ground truth, used by the odometry tests and benchmarks).
 

@@ -65,7 +65,7 @@ def test_errors_are_one_line_with_exit_code_1(args, message):
 def test_every_command_has_a_handler():
     parser, handlers = build_parser()
     listed = re.findall(r"^    ([a-z-]+)(?:  |\n)", parser.format_help(), flags=re.MULTILINE)
-    assert len(listed) == 14 and list(handlers) == listed  # in the order `semvo --help` lists them
+    assert len(listed) == 15 and list(handlers) == listed  # in the order `semvo --help` lists them
 
 
 def test_eval_hands_every_word_to_evals_own_parser(capsys):
