@@ -33,9 +33,9 @@ from semvo.backend.solver import InlineSolver, ProcessSolver
 from semvo.config import OdometryConfig, SemanticsMode
 from semvo.config_io import save
 from semvo.errors import SemvoError, SequenceError, describe_error
-from semvo.io import Sequence
 from semvo.io.output import LOCK_NAME, FolderLock, OutputError, make_folder
 from semvo.io.prefetch import prefetch_frames
+from semvo.io.source import FrameSource
 from semvo.odometry import FrameStats, Odometry, OdometryResult
 from semvo.semantics_source import label_reader
 
@@ -53,7 +53,7 @@ class RerunOptions:
     every: int = 5
     """Images, features and landmarks every k-th frame (time series every frame)."""
 
-    def open(self, sequence: Sequence):
+    def open(self, sequence: FrameSource):
         from semvo.viz import RerunLogger
 
         logger = RerunLogger(
@@ -118,12 +118,12 @@ class RunFolder:
                 reason = describe_error(exc)
                 raise OutputError(f"{entry}: cannot remove the old run's file: {reason}") from exc
 
-    def start(self, config: OdometryConfig, sequence: Sequence) -> None:
+    def start(self, config: OdometryConfig, sequence: FrameSource) -> None:
         """Write config.yaml (first, so that every run folder has it) and open stats.csv."""
         save(
             config,
             self.path / "config.yaml",
-            header=f"# semvo {__version__} resolved configuration for {sequence.path}\n",
+            header=f"# semvo {__version__} resolved configuration for {sequence.describe_origin()}\n",
         )
         self._stats_file = open(self.path / "stats.csv", "w", newline="")
         self._stats = csv.DictWriter(self._stats_file, fieldnames=STATS_COLUMNS)
@@ -182,7 +182,7 @@ class Checkpoints:
         self._next = time.perf_counter() + max(CHECKPOINT_INTERVAL_S, took / CHECKPOINT_TIME_SHARE)
 
 
-def _check_apart(run_dir: Path, sequence: Sequence) -> None:
+def _check_apart(run_dir: Path, sequence: FrameSource) -> None:
     """OutputError when the run folder and the sequence folder would be one inside the other: a
     run must not write into its input, nor (with overwrite) remove it."""
     run, sequence_path = run_dir.resolve(), sequence.path.resolve()
@@ -194,8 +194,9 @@ def _check_apart(run_dir: Path, sequence: Sequence) -> None:
                           "choose another --out")
 
 
-def default_run_dir(sequence: Sequence, root: Path = Path("runs")) -> Path:
-    return root / f"{sequence.path.resolve().name}-{time.strftime('%Y%m%d-%H%M%S')}"
+def default_run_dir(sequence: FrameSource, root: Path = Path("runs")) -> Path:
+    path = sequence.path.resolve()
+    return root / f"{path.stem if path.is_file() else path.name}-{time.strftime('%Y%m%d-%H%M%S')}"
 
 
 def evaluate_run(run_dir: Path, groundtruth: Path | None) -> dict:
@@ -233,22 +234,22 @@ class RunResult:
     """Why the evaluation against the ground truth failed (e.g. no time in common), else None."""
 
 
-def _accuracy_against_groundtruth(run_dir: Path, sequence: Sequence, tracked_frames: int) -> dict | None:
-    """`evaluate_run` against the sequence's groundtruth.txt; None when there is none or fewer
-    than 3 frames were tracked."""
+def _accuracy_against_groundtruth(run_dir: Path, sequence: FrameSource, tracked_frames: int) -> dict | None:
+    """`evaluate_run` against the sequence's groundtruth.txt (a recording's, at its frame times,
+    written into the run folder); None when there is none or fewer than 3 frames were tracked."""
     if sequence.groundtruth is None or tracked_frames < 3:
         return None
-    return evaluate_run(run_dir, sequence.path / "groundtruth.txt")
+    return evaluate_run(run_dir, sequence.groundtruth_file(run_dir))
 
 
-def _add_accuracy(summary: dict, run_dir: Path, sequence: Sequence) -> tuple[dict | None, str | None]:
+def _add_accuracy(summary: dict, run_dir: Path, sequence: FrameSource) -> tuple[dict | None, str | None]:
     """Evaluate the run against the sequence's ground truth into `summary`: its accuracy figures
     (None where there are none), and `evaluation_error` when eval could not evaluate it; returns
     (the evaluation, or None; why it failed, or None)."""
     evaluation_error = None
     try:
         metrics = _accuracy_against_groundtruth(run_dir, sequence, summary["tracked_frames"])
-    except EvalError as exc:  # e.g. ground truth on another clock: the run stands, unevaluated
+    except (EvalError, SequenceError) as exc:  # e.g. ground truth on another clock: the run stands
         metrics, evaluation_error = None, str(exc)
         log.warning(f"{run_dir}: the run is kept, but its evaluation failed: {exc}")
     if metrics is not None:
@@ -261,7 +262,7 @@ def _add_accuracy(summary: dict, run_dir: Path, sequence: Sequence) -> tuple[dic
 
 
 def run_sequence(
-    sequence: Sequence,
+    sequence: FrameSource,
     config: OdometryConfig,
     run_dir: Path,
     quiet: bool = False,
@@ -270,7 +271,8 @@ def run_sequence(
     progress_label: str | None = None,
     overwrite: bool = False,
 ) -> dict:
-    """Run the odometry over `sequence` into `run_dir`; returns the summary (also written).
+    """Run the odometry over `sequence` (a sequence folder or a recording, see semvo.io.source)
+    into `run_dir`; returns the summary (also written).
 
     `run_dir` must be new or empty; with `overwrite` it may hold an earlier run, which is
     removed first (`RunFolder`). `viewer`: log to rerun (a live viewer and/or an .rrd file)
@@ -281,7 +283,7 @@ def run_sequence(
 
 
 def run_and_evaluate(
-    sequence: Sequence,
+    sequence: FrameSource,
     config: OdometryConfig,
     run_dir: Path,
     quiet: bool = False,
@@ -358,6 +360,7 @@ def run_and_evaluate(
         processed = odometry.frames_processed
         summary = {
             "sequence": str(sequence.path.resolve()),
+            "source": sequence.origin(),
             "status": status,
             "frames": processed,
             "tracked_frames": int(len(result.timestamps)),

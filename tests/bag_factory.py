@@ -11,8 +11,12 @@ from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from scipy.spatial.transform import Rotation
+
+from semvo.io import Sequence
 
 NS = 1_000_000_000
+SAMPLE = Path(__file__).resolve().parents[1] / "sequences" / "sample"
 STORES = {"ros1": Stores.ROS1_NOETIC, "sqlite3": Stores.ROS2_HUMBLE, "mcap": Stores.ROS2_HUMBLE}
 
 
@@ -128,3 +132,19 @@ def pinhole_calib(path: Path, width: int = 96, height: int = 72) -> Path:
     path.write_text(f"model: pinhole\nwidth: {width}\nheight: {height}\nfx: 60\nfy: 60\n"
                     f"cx: {width / 2 - 0.5}\ncy: {height / 2 - 0.5}\n")
     return path
+
+
+def sample_as_bag(path: Path) -> None:
+    """The bundled sample as a ROS 2 bag (mcap): its JPEG frames as CompressedImage messages on
+    /pal/image/compressed, its ground truth as PoseStamped on /groundtruth."""
+    sample = Sequence(SAMPLE)
+    with BagWriter(path, "mcap") as bag:
+        types = bag.store.types
+        for t, T in zip(sample.groundtruth.timestamps, sample.groundtruth.poses_T_world_cam, strict=True):
+            bag.pose("/groundtruth", round(t * NS), T[:3, 3], Rotation.from_matrix(T[:3, :3]).as_quat())
+        for index, image_path in enumerate(sample.image_paths):
+            stamp_ns = round(float(sample.timestamps[index]) * NS)
+            message = types["sensor_msgs/msg/CompressedImage"](
+                header=bag.header(stamp_ns), format="jpeg",
+                data=np.frombuffer(image_path.read_bytes(), np.uint8))
+            bag.write("/pal/image/compressed", message, stamp_ns)

@@ -32,11 +32,15 @@ def add_commands(commands: Commands) -> None:
 def _add_run(commands: Commands) -> None:
     parser = commands.add(
         "run",
-        "estimate the camera trajectory of a sequence (the odometry)",
-        "semvo run sequences/sample --semantics gt --out runs/sample-gt",
+        "estimate the camera trajectory of a sequence or a recording (the odometry)",
+        "semvo run sequences/sample --semantics gt --out runs/sample-gt\n"
+        "  semvo run robot.bag --topic /camera/image_raw --calib calib.yaml --gt-topic /vicon/pose",
         run,
     )
-    parser.add_argument("sequence", type=Path, help="sequence folder (see sequences/README.md)")
+    parser.add_argument("sequence", type=Path, metavar="SOURCE",
+                        help="sequence folder (see sequences/README.md), or a recording read as it is: "
+                        "a ROS 1 .bag, a ROS 2 bag folder, an EuRoC / TUM-VI folder (mav0/), a video file")
+    _add_recording_arguments(parser)
     parser.add_argument(
         "--semantics",
         choices=["auto", "none", "gt", "files", "swaftnet"],
@@ -88,6 +92,26 @@ def _add_run(commands: Commands) -> None:
         metavar="K",
         help="log images, features and landmarks every K-th frame (default 5)",
     )
+
+
+def _add_recording_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of `semvo run` on a recording (as `semvo convert`'s)."""
+    parser.add_argument("--calib", type=Path,
+                        help="recording: the camera's calibration at its image size (required for bags and "
+                        "videos; replaces an EuRoC / TUM-VI folder's own)")
+    parser.add_argument("--topic", metavar="TOPIC",
+                        help="bag: the image topic (default: the only one; `semvo info BAG` lists them)")
+    parser.add_argument("--gt-topic", metavar="TOPIC",
+                        help="bag: ground truth T_world_cam (geometry_msgs/PoseStamped, nav_msgs/Odometry, "
+                        "or /tf with --gt-frames), interpolated to the frame times; the run is evaluated "
+                        "against it")
+    parser.add_argument("--gt-frames", nargs=2, metavar=("PARENT", "CHILD"),
+                        help="bag: the transform of a /tf ground-truth topic, from PARENT (world) to CHILD")
+    parser.add_argument("--gt-max-gap", type=float, default=0.1, metavar="SECONDS",
+                        help="recording: interpolate the ground truth only between samples at most this far "
+                        "apart (default 0.1 s)")
+    parser.add_argument("--rate", type=float, metavar="HZ",
+                        help="video: time frame k at k / HZ instead of by the video's timestamps")
 
 
 def _add_compare(commands: Commands) -> None:
@@ -163,10 +187,9 @@ def _add_bench(commands: Commands) -> None:
 def run(args: argparse.Namespace, quiet: bool = False) -> int:
     from semvo.config import make_config, with_semantics
     from semvo.config_io import load_overrides
-    from semvo.io import Sequence
     from semvo.runner import default_run_dir, run_sequence
 
-    sequence = Sequence(args.sequence)
+    sequence = _open_source(args)
     overrides = load_overrides(args.config) if args.config else {}
     config = make_config(args.preset, overrides, str(args.config or "config"))
     mode = args.semantics
@@ -192,6 +215,26 @@ def run(args: argparse.Namespace, quiet: bool = False) -> int:
     print(f"{sequence.name}: semantics {mode} -> {run_dir}")
     print(_format_summary(summary))
     return 0
+
+
+def _open_source(args: argparse.Namespace):
+    """The sequence folder or recording `semvo run` reads (semvo.io.recorded.open_source)."""
+    import math
+
+    from semvo.io import Sequence
+    from semvo.io.recorded import open_source
+
+    if not (math.isfinite(args.gt_max_gap) and args.gt_max_gap >= 0):
+        raise SemvoError(f"--gt-max-gap must be a time >= 0 in seconds, got {args.gt_max_gap}")
+    if args.rate is not None and not (math.isfinite(args.rate) and args.rate > 0):
+        raise SemvoError(f"--rate must be a frame rate > 0 in Hz, got {args.rate}")
+    source = open_source(args.sequence, calib=args.calib, topic=args.topic, gt_topic=args.gt_topic,
+                         gt_frames=tuple(args.gt_frames) if args.gt_frames else None,
+                         gt_max_gap_s=args.gt_max_gap, rate_hz=args.rate)
+    if args.semantics == "files" and not isinstance(source, Sequence):
+        raise SemvoError(f"{args.sequence}: --semantics files reads label PNGs named like a sequence's "
+                         "images: convert the recording first (semvo convert)")
+    return source
 
 
 def _format_summary(summary: dict) -> str:

@@ -8,7 +8,8 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
-from semvo.io.sequence import Frame, Sequence
+from semvo.io.sequence import Frame
+from semvo.io.source import FrameSource
 
 LabelReader = Callable[[int], np.ndarray | None]
 FramePreparer = Callable[[Frame], object]
@@ -16,7 +17,7 @@ _DONE = object()
 
 
 def prefetch_frames(
-    sequence: Sequence,
+    source: FrameSource,
     labels: LabelReader | None = None,
     depth: bool = False,
     start: int = 0,
@@ -24,14 +25,13 @@ def prefetch_frames(
     queue_size: int = 8,
     prepare: FramePreparer | None = None,
 ) -> Iterator[Frame]:
-    """Yield frames start..stop-1 of `sequence` in order, decoded by a background thread.
+    """Yield frames start..stop-1 of `source` in order, decoded by a background thread.
 
     `labels(index)` gives each frame's annular label map (uint8 [H, W]) or None.
     `prepare(frame)` (e.g. `Odometry.prepare`) runs in that thread too, on each frame before it
     is yielded, and stores its result in `frame.prepared`. An error in the reader thread is
     raised here, at the frame where it happened.
     """
-    stop = len(sequence) if stop is None else min(stop, len(sequence))
     buffer: queue.Queue = queue.Queue(maxsize=queue_size)
     cancelled = threading.Event()
 
@@ -46,10 +46,9 @@ def prefetch_frames(
 
     def read_all() -> None:
         try:
-            for index in range(start, stop):
-                frame = sequence.frame(index, semantics=False, depth=depth)
+            for frame in source.frames(start, stop, depth=depth):
                 if labels is not None:
-                    frame.semantics = labels(index)
+                    frame.semantics = labels(frame.index)
                 if prepare is not None:
                     frame.prepared = prepare(frame)
                 if not put(frame):

@@ -25,7 +25,9 @@ from eval.errors import EvalError
 from semvo.camera import Camera, OCamCamera, load_calibration
 from semvo.classes import ClassTable
 from semvo.errors import SequenceError
+from semvo.io.annulus import ANNULUS_FRAMES, estimate_missing_annulus
 from semvo.io.images import IMAGE_SUFFIXES, read_depth, read_image, read_labels
+from semvo.io.source import FrameSource
 from semvo.io.trajectory import Trajectory, read_trajectory
 from semvo.yaml_io import read_yaml
 
@@ -38,8 +40,6 @@ META_KEYS = {"name", "rate_hz", "description", "classes"}
 _SECONDS = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 # Median frame step above which times.txt looks like nanoseconds (or microseconds), not seconds.
 IMPLAUSIBLE_STEP_S = 1e5
-ANNULUS_FRAMES = 10
-DARK_LEVEL = 12  # grey level below which a pixel counts as outside the lens' image circle
 
 
 @dataclass
@@ -64,8 +64,8 @@ VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".webm", ".m4v", ".mpg", ".mpe
 """Video files that `semvo convert` converts, named in the error for a video given as a sequence."""
 
 
-class Sequence:
-    """A recorded or simulated run; validated when opened, frames read lazily.
+class Sequence(FrameSource):
+    """A sequence folder (a recorded or simulated run); validated when opened, frames read lazily.
 
     Attributes: `camera`, `timestamps` [N] s, `groundtruth` (Trajectory or None), `classes`,
     `name`, `rate_hz`, `notes` (what was inferred, e.g. an estimated annulus).
@@ -234,29 +234,8 @@ class Sequence:
 
     def _estimate_annulus(self) -> None:
         """Annulus = the radii where most pixels are bright in at least one of the first frames."""
-        count = min(ANNULUS_FRAMES, len(self))
-        lit = np.zeros((self.camera.height, self.camera.width), dtype=bool)
-        for index in range(count):
-            image = self.read_image(index)
-            grey = image if image.ndim == 2 else image.max(axis=2)
-            lit |= grey > DARK_LEVEL
-        cx, cy = self.camera.center
-        rows, cols = np.indices(lit.shape)
-        radius = np.rint(np.hypot(cols - cx, rows - cy)).astype(np.int64)
-        pixel_count = np.bincount(radius.ravel())
-        lit_count = np.bincount(radius.ravel(), lit.ravel())
-        good = (lit_count > 0.5 * pixel_count) | (pixel_count == 0)
-        if good.all():
-            self.notes.append(f"no annulus in the calibration and no dark ring in the first {count} "
-                              f"frames: the whole image is used")
-            return
-        runs = np.flatnonzero(np.diff(np.concatenate([[0], good.astype(np.int8), [0]])))
-        starts, ends = runs[0::2], runs[1::2]
-        longest = int(np.argmax(ends - starts))
-        r_min, r_max = float(starts[longest]), float(ends[longest] - 1)
-        self.camera.set_annulus((r_min, r_max), (float(cx), float(cy)))
-        note = (f"no annulus in the calibration: estimated r = {r_min:g}..{r_max:g} px from the "
-                f"dark pixels of the first {count} frames")
+        images = [self.read_image(index) for index in range(min(ANNULUS_FRAMES, len(self)))]
+        note = estimate_missing_annulus(self.camera, images)
         self.notes.append(note)
         log.info(note)
 
@@ -303,6 +282,20 @@ class Sequence:
     def __iter__(self) -> Iterator[Frame]:
         for index in range(len(self)):
             yield self.frame(index)
+
+    def frames(self, start: int = 0, stop: int | None = None, depth: bool = False) -> Iterator[Frame]:
+        stop = len(self) if stop is None else min(stop, len(self))
+        for index in range(start, stop):
+            yield self.frame(index, semantics=False, depth=depth)
+
+    def origin(self) -> dict:
+        return {"kind": "sequence", "path": str(self.path.resolve())}
+
+    def describe_origin(self) -> str:
+        return str(self.path)
+
+    def groundtruth_file(self, run_dir: Path) -> Path | None:
+        return self.path / "groundtruth.txt" if self.groundtruth is not None else None
 
     def duration(self) -> float:
         return float(self.timestamps[-1] - self.timestamps[0]) if len(self) > 1 else 0.0

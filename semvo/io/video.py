@@ -73,7 +73,7 @@ def video_to_sequence(
         _check_size(size, video_path, calibration_path, camera)
         video_fps = capture.get(cv2.CAP_PROP_FPS)
         frame_count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
-        clock = _FrameClock(video_path, rate_hz, video_fps)
+        clock = FrameClock(video_path, rate_hz, video_fps)
         make_folder(out_dir)
         (out_dir / "images").mkdir()
         save_calibration(camera, out_dir / "calib.yaml")
@@ -87,7 +87,7 @@ def video_to_sequence(
         total = None
         if frame_count > 0:
             total = frame_count if max_frames is None else min(frame_count, max_frames * every)
-        frames = _decoded_frames(capture)
+        frames = decoded_frames(capture)
         written = eligible = 0
         with open(out_dir / "times.txt", "w") as times:
             try:
@@ -116,7 +116,7 @@ def video_to_sequence(
     return written
 
 
-class _FrameClock:
+class FrameClock:
     """Frame times in seconds: the video's timestamps, or index / rate with an explicit rate.
 
     A timestamp that does not increase (some containers report 0 or repeat values) is replaced by
@@ -147,7 +147,8 @@ def _check_size(size: tuple[int, int], video_path: Path, calibration_path: Path,
                             f"{camera.width}x{camera.height} (calibrate at the video's size)")
 
 
-def _decoded_frames(capture: cv2.VideoCapture):
+def decoded_frames(capture: cv2.VideoCapture):
+    """(index, uint8 BGR image [H, W, 3]) of each frame OpenCV decodes, up to the first it cannot."""
     index = 0
     while True:
         ok, image = capture.read()

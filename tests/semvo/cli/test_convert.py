@@ -69,9 +69,10 @@ def test_info_lists_a_bags_image_and_pose_topics(bag, capsys):
     assert lines[3].split() == ["/vicon/pose", "geometry_msgs/msg/PoseStamped", "3", "10.00", "-"]
 
 
-def test_a_bag_given_to_run_is_pointed_to_convert(bag, capsys):
+def test_a_bag_given_to_run_without_a_calibration_asks_for_one(bag, capsys):
     assert main(["run", str(bag)]) == 1
-    assert "a bag, not a sequence folder: convert it with `semvo convert" in _one_line_error(capsys)
+    message = "run.bag: a ROS bag carries no calibration: give the camera's with --calib CALIB"
+    assert message in _one_line_error(capsys)
 
 
 def _kitti(root):

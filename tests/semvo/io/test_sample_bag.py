@@ -1,42 +1,27 @@
 """The bundled sample written as a ROS 2 bag (mcap: its JPEG frames as CompressedImage messages,
 its ground truth as PoseStamped), converted back: the same frames byte for byte, the same times,
-the same ground truth, and the odometry's trajectory is the sample's own (its pinned hash)."""
+the same ground truth, and the odometry's trajectory is the sample's own (its pinned hash); run
+as it is (`semvo run BAG`): the same trajectory as the sample's run."""
 
 import hashlib
-from pathlib import Path
+import json
 
 import numpy as np
 import pytest
-from bag_factory import NS, BagWriter
-from scipy.spatial.transform import Rotation
+from bag_factory import SAMPLE, sample_as_bag
 
 from semvo.config import make_config
 from semvo.io import Sequence
 from semvo.io.convert import bag_to_sequence
 from semvo.runner import run_sequence
 
-SAMPLE = Path(__file__).resolve().parents[3] / "sequences" / "sample"
 SAMPLE_NONE_SEED_0 = "ca4751107784a09018b0655159b53c56a0add790b11afb33d363ae9ea353da7c"
 """sha256 of the sample's trajectory.txt without semantics, RANSAC seed 0 (test_trajectory_hashes.py)."""
 
 
-def _sample_as_bag(path: Path) -> None:
-    sample = Sequence(SAMPLE)
-    with BagWriter(path, "mcap") as bag:
-        types = bag.store.types
-        for t, T in zip(sample.groundtruth.timestamps, sample.groundtruth.poses_T_world_cam, strict=True):
-            bag.pose("/groundtruth", round(t * NS), T[:3, 3], Rotation.from_matrix(T[:3, :3]).as_quat())
-        for index, image_path in enumerate(sample.image_paths):
-            stamp_ns = round(float(sample.timestamps[index]) * NS)
-            message = types["sensor_msgs/msg/CompressedImage"](
-                header=bag.header(stamp_ns), format="jpeg",
-                data=np.frombuffer(image_path.read_bytes(), np.uint8))
-            bag.write("/pal/image/compressed", message, stamp_ns)
-
-
 @pytest.mark.slow
 def test_the_sample_as_a_bag_gives_the_samples_trajectory(tmp_path):
-    _sample_as_bag(tmp_path / "sample_bag")
+    sample_as_bag(tmp_path / "sample_bag")
     out = tmp_path / "seq"
     bag_to_sequence(tmp_path / "sample_bag", out, SAMPLE / "calib.yaml", gt_topic="/groundtruth")
     sample, converted = Sequence(SAMPLE), Sequence(out)
@@ -48,3 +33,29 @@ def test_the_sample_as_a_bag_gives_the_samples_trajectory(tmp_path):
     run_sequence(converted, make_config("default", {"seed": 0}), tmp_path / "run", quiet=True)
     trajectory = (tmp_path / "run" / "trajectory.txt").read_bytes()
     assert hashlib.sha256(trajectory).hexdigest() == SAMPLE_NONE_SEED_0
+
+
+def test_semvo_run_on_the_sample_as_a_bag_gives_the_samples_trajectory(tmp_path):
+    """`semvo run BAG` reads the bag as it is (no conversion): the trajectory file is the one of
+    `semvo run sequences/sample` byte for byte, the run folder names the bag and its topics, and
+    the run is evaluated against the ground-truth topic as the sample against its groundtruth.txt."""
+    from semvo.cli import main
+
+    bag = tmp_path / "sample_bag"
+    sample_as_bag(bag)
+    frames = ["--max-frames", "40", "--semantics", "none", "-q"]
+    assert main(["run", str(SAMPLE), "--out", str(tmp_path / "sequence_run"), *frames]) == 0
+    assert main(["run", str(bag), "--topic", "/pal/image/compressed", "--calib", str(SAMPLE / "calib.yaml"),
+                 "--gt-topic", "/groundtruth", "--out", str(tmp_path / "bag_run"), *frames]) == 0
+    sequence_run, bag_run = tmp_path / "sequence_run", tmp_path / "bag_run"
+    assert (bag_run / "trajectory.txt").read_bytes() == (sequence_run / "trajectory.txt").read_bytes()
+    summary = json.loads((bag_run / "summary.json").read_text())
+    assert summary["source"] == {"kind": "ROS bag", "path": str(bag.resolve()),
+                                 "topic": "/pal/image/compressed", "gt_topic": "/groundtruth",
+                                 "calibration": str((SAMPLE / "calib.yaml").resolve())}
+    assert f"{bag} (ROS bag, topic /pal/image/compressed" in (bag_run / "config.yaml").read_text()
+    expected = json.loads((sequence_run / "summary.json").read_text())
+    for key in ("frames", "tracked_frames", "keyframes"):
+        assert summary[key] == expected[key]
+    assert summary["ape_trans_rmse"] == pytest.approx(expected["ape_trans_rmse"], rel=1e-6)
+    assert len((bag_run / "groundtruth.txt").read_text().splitlines()) == 40

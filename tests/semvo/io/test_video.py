@@ -110,10 +110,20 @@ def test_bad_input_is_one_line_exit_1(sample_video, tmp_path, capsys, make_input
     assert message in err and len(err.strip().splitlines()) == 1
 
 
-def test_a_video_given_as_a_sequence_is_pointed_to_convert(sample_video, capsys):
+def test_a_video_given_to_run_without_a_calibration_asks_for_one(sample_video, capsys):
     assert main(["run", str(sample_video)]) == 1
     err = capsys.readouterr().err
-    assert "a video, not a sequence folder: convert it with `semvo convert" in err
+    assert "a video carries no calibration: give the camera's with --calib CALIB" in err
+
+
+def test_semvo_run_reads_a_video_as_it_is(sample_video, tmp_path):
+    run_dir = tmp_path / "run"
+    assert main(["-q", "run", str(sample_video), "--calib", str(SAMPLE / "calib.yaml"), "--out", str(run_dir),
+                 "--max-frames", "20"]) == 0
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["source"]["kind"] == "video" and summary["source"]["path"] == str(sample_video.resolve())
+    assert summary["status"] == "ok" and summary["frames"] == 20 and summary["tracked_fraction"] >= 0.9
+    assert "ape_trans_rmse" not in summary  # a video carries no ground truth
 
 
 def test_the_command_writes_a_sequence_that_runs(sample_video, tmp_path, capsys):
