@@ -4,6 +4,7 @@ between the annulus and the panorama."""
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from semvo.cli.common import Commands
@@ -15,13 +16,20 @@ def add_commands(commands: Commands) -> None:
     calib_parser = commands.add(
         "calib",
         "describe a calibration and convert it to semvo's calib.yaml",
-        "semvo calib calib_results.txt --to calib.yaml",
+        "semvo calib calib_results.txt --to calib.yaml\n"
+        "  semvo calib calib_results.txt --annulus-from frame.png --to calib.yaml",
         calib,
     )
     calib_parser.add_argument(
         "calibration", type=Path, help="calib.yaml, OCamCalib calib_results.txt, camodocal or Kimera YAML"
     )
     calib_parser.add_argument("--to", type=Path, metavar="CALIB_YAML", help="write it as calib.yaml here")
+    calib_parser.add_argument(
+        "--annulus-from", type=Path, metavar="IMAGE",
+        help="measure the annulus (centre, inner and outer radius of the lit ring between the dark "
+        "centre and the dark outside) from a real frame of this camera, for a PAL calibration that has "
+        "none (OCamCalib's calib_results.txt carries none)",
+    )
 
     unfold_parser = commands.add(
         "unfold",
@@ -62,10 +70,47 @@ def _add_remap_arguments(parser: argparse.ArgumentParser, metavar: str, what: st
     )
 
 
+def warn_without_annulus(camera, calibration: Path) -> None:
+    """One line on stderr when `camera` is a PAL (OCamCalib) model with no annulus: its field of
+    view and panoramas then span the whole image circle, dark centre and outside included."""
+    from semvo.camera import OCamCamera
+
+    if isinstance(camera, OCamCamera) and camera.annulus is None:
+        print(f"warning: {calibration}: no annulus in this PAL calibration, so the whole image circle is "
+              f"used; measure it with `semvo calib {calibration} --annulus-from IMAGE --to calib.yaml`",
+              file=sys.stderr)
+
+
+def _measure_annulus(camera, calibration: Path, image_path: Path) -> None:
+    """Give `camera` the annulus measured from the frame `image_path` (semvo.io.annulus)."""
+    from semvo.camera import OCamCamera
+    from semvo.io import read_image
+    from semvo.io.annulus import measure_annulus
+
+    if not isinstance(camera, OCamCamera):
+        raise SemvoError(f"{calibration}: --annulus-from measures the ring of a PAL (ocam) calibration, "
+                         f"not of a {camera.model} one")
+    image = read_image(image_path)
+    if image.shape[:2] != (camera.height, camera.width):
+        raise SemvoError(f"{image_path}: image is {image.shape[1]}x{image.shape[0]}, the calibration "
+                         f"{calibration} says {camera.width}x{camera.height}")
+    try:
+        annulus = measure_annulus(image, str(image_path))
+    except ValueError as exc:
+        raise SemvoError(str(exc)) from None
+    camera.set_annulus((annulus.r_min, annulus.r_max), annulus.center)
+    print(f"annulus measured from {image_path}: r = {annulus.r_min:g}..{annulus.r_max:g} px around "
+          f"({annulus.center[0]:.2f}, {annulus.center[1]:.2f})")
+
+
 def calib(args: argparse.Namespace, quiet: bool = False) -> int:
     from semvo.camera import load_calibration, save_calibration
 
     camera = load_calibration(args.calibration)
+    if args.annulus_from is not None:
+        _measure_annulus(camera, args.calibration, args.annulus_from)
+    else:
+        warn_without_annulus(camera, args.calibration)
     print(camera.describe())
     if args.to is not None:
         save_calibration(camera, args.to)
@@ -123,6 +168,7 @@ def unfold(args: argparse.Namespace, quiet: bool = False) -> int:
     _check_output(args)
     _check_panorama_size(args.width, args.height)
     camera = load_calibration(args.calib)
+    warn_without_annulus(camera, args.calib)
     image = _read_input(args)
     if image.shape[:2] != (camera.height, camera.width):
         raise SemvoError(
@@ -139,6 +185,7 @@ def fold(args: argparse.Namespace, quiet: bool = False) -> int:
 
     _check_output(args)
     camera = load_calibration(args.calib)
+    warn_without_annulus(camera, args.calib)
     image = _read_input(args)
     height, width = image.shape[:2]
     if width < 16 or height < 4:
