@@ -6,7 +6,10 @@ Accepted inputs:
 - camodocal-style `model_type: scaramuzza` YAML (OpenCV FileStorage, `%YAML:1.0` header),
   including the annulus keys `center_x`, `center_y`, `min_r`, `max_r` that LF-VIO adds;
 - Kimera-VIO's omni YAML (`camera_model: omni`), whose polynomial is OCamCalib's negated and
-  whose affine [a, b, c] is the matrix [[1, a], [b, c]] on (column, row), i.e. (e, d, c).
+  whose affine [a, b, c] is the matrix [[1, a], [b, c]] on (column, row), i.e. (e, d, c);
+- kalibr-style pinhole cameras (`camera_model: pinhole` with `distortion_model: equidistant`, the
+  Kannala-Brandt fisheye, or `radtan` / `none`): a camchain YAML (its `cam0`), EuRoC / TUM-VI
+  sensor.yaml, Kimera's pinhole YAML (`camera_from_kalibr`).
 """
 
 from __future__ import annotations
@@ -16,12 +19,14 @@ from pathlib import Path
 import yaml
 
 from semvo.camera.base import Camera
+from semvo.camera.kannala_brandt import KannalaBrandtCamera
 from semvo.camera.ocam import OCamCamera
 from semvo.camera.pinhole import PinholeCamera
 from semvo.errors import CalibrationError
 from semvo.yaml_io import parse_opencv_yaml
 
-MODELS = ("ocam", "pinhole")
+MODELS = ("ocam", "pinhole", "kannala_brandt")
+KALIBR_DISTORTIONS = ("equidistant", "radtan", "radial-tangential", "none")
 
 
 def load_calibration(path: str | Path) -> Camera:
@@ -38,6 +43,10 @@ def load_calibration(path: str | Path) -> Camera:
     data = _parse_yaml(path, text)
     if "model_type" in data:
         return _read_camodocal(path, data)
+    if isinstance(data.get("cam0"), dict) and "camera_model" in data["cam0"]:
+        return camera_from_kalibr(data["cam0"], f"{path} cam0")  # a kalibr camchain: its first camera
+    if data.get("camera_model") == "pinhole":
+        return camera_from_kalibr(data, str(path))
     if "camera_model" in data:
         return _read_kimera(path, data)
     return camera_from_dict(data, source=str(path))
@@ -103,6 +112,12 @@ def camera_from_dict(data: dict, source: str = "<calibration>") -> Camera:
     mount = data.get("mount", "up")
     if mount not in ("up", "down"):
         raise CalibrationError(f"{source}: mount must be 'up' or 'down', got {mount!r}")
+    if model == "kannala_brandt":
+        return KannalaBrandtCamera(
+            width, height,
+            *(_numbers(_require(data, k, source), k, source, 1)[0] for k in ("fx", "fy", "cx", "cy")),
+            distortion=_numbers(data.get("distortion", [0, 0, 0, 0]), "distortion", source, 4),
+            mount=mount, source=source)
     if model == "pinhole":
         return PinholeCamera(
             width, height,
@@ -122,6 +137,30 @@ def camera_from_dict(data: dict, source: str = "<calibration>") -> Camera:
         annulus_center=(_numbers(data["annulus_center"], "annulus_center", source, 2)
                         if data.get("annulus_center") is not None else None),
         mount=mount, source=source)
+
+
+def camera_from_kalibr(data: dict, source: str) -> Camera:
+    """A kalibr-style `camera_model: pinhole` entry: `intrinsics` [fu, fv, cu, cv], `resolution`
+    [w, h], `distortion_model` equidistant (Kannala-Brandt) or radtan / radial-tangential / none,
+    and its coefficients (`distortion_coeffs` as kalibr, or `distortion_coefficients` as EuRoC)."""
+    model = data.get("camera_model")
+    distortion = str(data.get("distortion_model", "none"))
+    if model != "pinhole" or distortion not in KALIBR_DISTORTIONS:
+        raise CalibrationError(f"{source}: camera model '{model}' with distortion '{distortion}' is not one "
+                               f"semvo reads (pinhole with {', '.join(KALIBR_DISTORTIONS)}): write a semvo "
+                               "calib.yaml instead")
+    resolution = _numbers(_require(data, "resolution", source), "resolution", source, 2)
+    width, height = image_size(*resolution, source)
+    fx, fy, cx, cy = _numbers(_require(data, "intrinsics", source), "intrinsics", source, 4)
+    key = "distortion_coeffs" if "distortion_coeffs" in data else "distortion_coefficients"
+    coefficients = (_numbers(_require(data, key, source), key, source)
+                    if distortion != "none" else None)
+    if distortion == "equidistant":
+        if len(coefficients) != 4:
+            raise CalibrationError(f"{source}: '{key}' of an equidistant camera needs 4 values "
+                                   f"(k1 k2 k3 k4), got {len(coefficients)}")
+        return KannalaBrandtCamera(width, height, fx, fy, cx, cy, coefficients, source=source)
+    return PinholeCamera(width, height, fx, fy, cx, cy, distortion=coefficients, source=source)
 
 
 def _read_ocamcalib_txt(path: Path, text: str) -> OCamCamera:

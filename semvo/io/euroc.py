@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from semvo.camera import Camera, PinholeCamera, load_calibration
-from semvo.errors import SequenceError
+from semvo.camera import Camera, camera_from_kalibr, load_calibration
+from semvo.errors import CalibrationError, SequenceError
 from semvo.io.images import read_image
 from semvo.io.sequence_writer import SequenceWriter, check_new_folder, check_selection
 from semvo.io.stamps import DEFAULT_MAX_GAP_S, StampFilter, ns_to_s, pose_matrix, sorted_samples
@@ -28,7 +28,6 @@ from semvo.io.trajectory import Trajectory
 from semvo.yaml_io import parse_opencv_yaml
 
 GROUNDTRUTH_FILES = ("state_groundtruth_estimate0/data.csv", "mocap0/data.csv")
-READABLE_DISTORTIONS = ("radial-tangential", "radtan", "none")
 
 
 def euroc_root(path: str | Path) -> Path | None:
@@ -68,17 +67,12 @@ def T_body_cam_of(sensor: dict, path: Path) -> np.ndarray:
 
 
 def camera_of(sensor: dict, path: Path) -> Camera:
-    """The pinhole camera of a sensor.yaml (radial-tangential distortion or none)."""
-    model, distortion = sensor.get("camera_model"), str(sensor.get("distortion_model", "none"))
-    if model != "pinhole" or distortion not in READABLE_DISTORTIONS:
-        raise SequenceError(f"{path}: camera model '{model}' with distortion '{distortion}' is not one semvo "
-                            "reads from sensor.yaml: give the calibration with --calib CALIB")
+    """The camera of a sensor.yaml: pinhole with radial-tangential distortion or none, or TUM-VI's
+    equidistant fisheye (Kannala-Brandt)."""
     try:
-        (width, height), (fx, fy, cx, cy) = sensor["resolution"], sensor["intrinsics"]
-    except (KeyError, TypeError, ValueError):
-        raise SequenceError(f"{path}: needs resolution [w, h] and intrinsics [fu, fv, cu, cv]") from None
-    coefficients = sensor.get("distortion_coefficients") if distortion != "none" else None
-    return PinholeCamera(int(width), int(height), fx, fy, cx, cy, distortion=coefficients, source=str(path))
+        return camera_from_kalibr(sensor, str(path))
+    except CalibrationError as exc:
+        raise SequenceError(f"{exc}; or give the calibration with --calib CALIB") from None
 
 
 def _csv_rows(path: Path) -> list[tuple[int, list[str]]]:

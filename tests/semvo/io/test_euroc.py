@@ -7,7 +7,7 @@ from bag_factory import frame_image, pinhole_calib
 from euroc_factory import FRAMES, STEP_NS, T0_NS, T_BODY_CAM, make_euroc
 from scipy.spatial.transform import Rotation
 
-from semvo.camera import PinholeCamera
+from semvo.camera import KannalaBrandtCamera, PinholeCamera
 from semvo.errors import SequenceError
 from semvo.io import Sequence
 from semvo.io.euroc import euroc_to_sequence
@@ -47,10 +47,18 @@ def test_stamps_that_do_not_increase_are_skipped(tmp_path, caplog):
     assert "data.csv: frame 2 has a duplicate timestamp" in caplog.text
 
 
-def test_a_fisheye_sensor_yaml_needs_a_calibration(tmp_path):
+def test_a_tum_vi_fisheye_sensor_yaml_is_read_as_kannala_brandt(tmp_path):
     root = make_euroc(tmp_path / "tumvi", distortion="equidistant")
+    assert euroc_to_sequence(root, tmp_path / "seq") == 4
+    camera = Sequence(tmp_path / "seq").camera
+    assert isinstance(camera, KannalaBrandtCamera)
+    np.testing.assert_allclose(camera.distortion, [-0.28, 0.07, 0.0002, 0.00002])
+
+
+def test_a_sensor_yaml_of_another_model_needs_a_calibration(tmp_path):
+    root = make_euroc(tmp_path / "run", distortion="fov")
     with pytest.raises(SequenceError, match=r"sensor.yaml: camera model 'pinhole' with distortion "
-                                            r"'equidistant' is not one semvo reads from sensor.yaml: give"):
+                                            r"'fov' is not one semvo reads .*--calib CALIB"):
         euroc_to_sequence(root, tmp_path / "seq")
     assert euroc_to_sequence(root, tmp_path / "seq", calibration_path=pinhole_calib(tmp_path / "c.yaml")) == 4
     assert Sequence(tmp_path / "seq").groundtruth is not None

@@ -11,6 +11,7 @@ from bag_factory import NS, SAMPLE, BagWriter, bag_path, frame_image, pinhole_ca
 from euroc_factory import FRAMES as EUROC_FRAMES
 from euroc_factory import make_euroc
 
+from semvo.camera import KannalaBrandtCamera
 from semvo.cli import main
 from semvo.errors import SequenceError
 from semvo.io import Sequence, read_trajectory
@@ -103,6 +104,12 @@ def test_an_euroc_folder_streams_what_its_conversion_writes(tmp_path):
         np.testing.assert_array_equal(frame.image, sequence.read_image(frame.index))
     truth = read_trajectory(source.groundtruth_file(tmp_path))
     np.testing.assert_allclose(truth.poses_T_world_cam, sequence.groundtruth.poses_T_world_cam, atol=1e-12)
+
+
+def test_a_tum_vi_folder_runs_with_its_own_fisheye_calibration(tmp_path):
+    source = open_source(make_euroc(tmp_path / "tumvi", distortion="equidistant"))
+    assert isinstance(source.camera, KannalaBrandtCamera) and source.groundtruth is not None
+    assert source.origin()["calibration"].endswith("mav0/cam0/sensor.yaml")
 
 
 def test_an_euroc_folder_without_its_frame_list_is_refused(tmp_path):
