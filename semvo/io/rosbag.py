@@ -9,6 +9,7 @@ a time (never the whole bag); only the ground-truth poses, 4x4 each, are kept in
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +20,8 @@ import numpy as np
 from semvo.errors import SequenceError
 from semvo.io.stamps import NS_PER_S, StampFilter, ns_to_s, pose_matrix, sorted_samples
 from semvo.io.trajectory import Trajectory
+
+log = logging.getLogger(__name__)
 
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 POSE_TYPES = ("geometry_msgs/msg/PoseStamped", "nav_msgs/msg/Odometry", "tf2_msgs/msg/TFMessage")
@@ -65,7 +68,22 @@ class Bag:
             self._reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
             self._reader.open()
         except reader_errors() as exc:
+            if not (path.is_file() and path.suffix.lower() == ".bag"):
+                raise self._unreadable(exc) from exc
+            self._reader = self._scan_unindexed(exc)
+
+    def _scan_unindexed(self, cause: Exception):
+        """A ROS 1 bag whose index cannot be read (one cut short has none): read record by record."""
+        from semvo.io.rosbag1_scan import DamagedBag, Ros1Scan
+
+        try:
+            scan = Ros1Scan(self.path)
+        except (DamagedBag, OSError) as exc:
             raise self._unreadable(exc) from exc
+        if not scan.topics:
+            raise self._unreadable(cause)
+        log.debug(f"{self.path}: the bag's index cannot be read ({cause}): reading it from the start")
+        return scan
 
     def _unreadable(self, exc: Exception, where: str = "") -> SequenceError:
         return SequenceError(f"{self.path}: cannot read the bag{where} ({exc})")
@@ -125,18 +143,27 @@ class Bag:
 
     def images(self, topic: str) -> Iterator[tuple[int, int, object]]:
         """(index on the topic, header stamp ns, message) of each image message whose stamp is
-        later than the last kept one (the others are reported with their index and skipped)."""
+        later than the last kept one (the others are reported with their index and skipped).
+
+        A bag damaged midway (cut short, a corrupt chunk) gives the messages before the damage,
+        and one warning says where reading stopped."""
         stamps = StampFilter(f"{self.path} {topic}")
-        index = -1
+        index, stamp_ns, damage = -1, None, None
         try:
             for connection, _, raw in self._reader.messages(connections=self._topics()[topic].connections):
-                index += 1
                 message = self._reader.deserialize(raw, connection.msgtype)
+                index += 1
                 stamp_ns = stamp_to_ns(message.header.stamp)
                 if stamps.accept(index, stamp_ns):
                     yield index, stamp_ns, message
+            damage = getattr(self._reader, "damage", None)
         except reader_errors() as exc:
-            raise self._unreadable(exc, f" after message {index} of {topic}") from exc
+            damage = exc
+        if damage is not None:
+            last = (f"after message {index} of {topic} (t = {ns_to_s(stamp_ns)!r} s)" if index >= 0
+                    else f"before the first message of {topic}")
+            log.warning(f"{self.path}: the bag is damaged ({damage}): reading stopped {last}; "
+                        f"the {index + 1} message(s) before are used")
 
     def poses(self, topic: str, frames: tuple[str, str] | None = None) -> Trajectory:
         """The poses of a ground-truth topic, time-sorted (s): T_parent_child of each message.

@@ -7,11 +7,16 @@ import cv2
 import numpy as np
 import pytest
 from bag_factory import NS, BagWriter, bag_path, frame_image, pinhole_calib
+from rosbags.rosbag1 import Reader as Ros1Reader
+from rosbags.rosbag1 import ReaderError as Ros1ReaderError
+from rosbags.rosbag1 import Writer as Ros1Writer
 from scipy.spatial.transform import Rotation
 
+from semvo.cli import main
 from semvo.errors import SequenceError
 from semvo.io import Sequence
 from semvo.io.convert import bag_to_sequence
+from semvo.io.recorded import BagSource
 from semvo.io.rosbag import Bag
 
 KINDS = ["ros1", "sqlite3", "mcap"]
@@ -185,3 +190,56 @@ def test_two_image_topics_need_a_choice(tmp_path):
         bag.image("/right", _stamp(0), frame_image(0))
     with pytest.raises(SequenceError, match=r"with --topic \(image topics: /left, /right\)"):
         bag_to_sequence(path, tmp_path / "seq", pinhole_calib(tmp_path / "calib.yaml"))
+
+
+def _long_ros1_bag(path, frames=20, compression=None):
+    """`frames` images on /cam/image_raw and poses on /gt at 10 Hz, in chunks of about 2 images
+    (`compression`: 'bz2' or 'lz4' chunks, default none)."""
+    writer = BagWriter(path, "ros1")
+    writer.writer.chunk_threshold = 40_000  # ROS's default is 768 KB: several chunks here
+    if compression is not None:
+        writer.writer.set_compression(Ros1Writer.CompressionFormat[compression.upper()])
+    with writer as bag:
+        for i in range(frames):
+            bag.image("/cam/image_raw", _stamp(i), frame_image(i))
+            bag.pose("/gt", _stamp(i), (i, 0, 0), (0, 0, 0, 1))
+    return path
+
+
+@pytest.mark.parametrize("kept_share", [0.33, 0.999])
+def test_a_ros1_bag_cut_short_gives_the_frames_before_the_cut(tmp_path, caplog, kept_share):
+    """A recording that stopped midway has no index (ROS writes it last): the frames whose
+    records are whole are read, from a cut inside a chunk too, and one warning says where
+    reading stopped."""
+    data = _long_ros1_bag(tmp_path / "whole.bag").read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: int(len(data) * kept_share)])
+    with pytest.raises(Ros1ReaderError):  # the indexed reader refuses it
+        Ros1Reader(cut).open()
+    with caplog.at_level(logging.WARNING):
+        written = bag_to_sequence(cut, tmp_path / "seq", pinhole_calib(tmp_path / "calib.yaml"),
+                                  gt_topic="/gt")
+    expected = 6 if kept_share < 0.5 else 20  # 20 KB a frame: the 6 whole ones of the first 142 KB
+    assert written == expected
+    sequence = Sequence(tmp_path / "seq")
+    for i in range(written):
+        np.testing.assert_array_equal(sequence.frame(i).image, frame_image(i))
+    assert len(sequence.groundtruth) == written
+    stops = [r.getMessage() for r in caplog.records if "reading stopped" in r.getMessage()]
+    assert len(stops) == 1 and stops[0].startswith(f"{cut}: the bag is damaged (the bag ends inside a record")
+    assert (f"reading stopped after message {written - 1} of /cam/image_raw "
+            f"(t = {_stamp(written - 1) / NS!r} s); the {written} message(s) before are used") in stops[0]
+
+
+@pytest.mark.parametrize("compression", [None, "bz2", "lz4"])
+def test_semvo_info_and_run_read_a_bag_cut_short(tmp_path, capsys, compression):
+    data = _long_ros1_bag(tmp_path / "whole.bag", compression=compression).read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: len(data) // 2])
+    assert main(["info", str(cut)]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()]
+    assert rows[1][:2] == ["/cam/image_raw", "sensor_msgs/msg/Image"]
+    whole = int(rows[1][2])
+    assert 0 < whole < 20
+    source = BagSource(cut, pinhole_calib(tmp_path / "calib.yaml"), gt_topic="/gt")
+    assert [frame.index for frame in source.frames()] == list(range(whole))
