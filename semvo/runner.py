@@ -322,14 +322,15 @@ def run_and_evaluate(
         solver.close()
         raise
     try:
-        stop = len(sequence) if max_frames is None else min(len(sequence), max_frames)
+        # a stream's length is what its container says (a video may say 0): it only sizes the bar
+        total = (len(sequence) if max_frames is None else min(len(sequence), max_frames)) or None
         status, error = "ok", None
         started = time.perf_counter()
         checkpoints = Checkpoints()
         try:
-            frames = prefetch_frames(sequence, labels=labels, stop=stop, prepare=odometry.prepare)
+            frames = prefetch_frames(sequence, labels=labels, stop=max_frames, prepare=odometry.prepare)
             for frame in tqdm(
-                frames, total=stop, desc=progress_label or f"semvo run {sequence.name}", unit="frame",
+                frames, total=total, desc=progress_label or f"semvo run {sequence.name}", unit="frame",
                 disable=quiet, leave=False,
             ):
                 for row in odometry.step(frame):

@@ -72,7 +72,7 @@ def camera_of(sensor: dict, path: Path) -> Camera:
     try:
         return camera_from_kalibr(sensor, str(path))
     except CalibrationError as exc:
-        raise SequenceError(f"{exc}; or give the calibration with --calib CALIB") from None
+        raise SequenceError(f"{exc}, or give one with --calib CALIB") from None
 
 
 def _csv_rows(path: Path) -> list[tuple[int, list[str]]]:

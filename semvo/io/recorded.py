@@ -261,7 +261,7 @@ def open_source(path: str | Path, calib: Path | None = None, topic: str | None =
 
     path = Path(path)
     given = {"calib": calib, "topic": topic, "gt_topic": gt_topic, "gt_frames": gt_frames, "rate": rate_hz}
-    if is_bag(path) and (path.exists() or path.suffix.lower() == ".bag"):
+    if is_bag(path):
         kind, takes = "ROS bag", ("calib", "topic", "gt_topic", "gt_frames")
     elif path.is_dir() and euroc_root(path) is not None:
         kind, takes = "EuRoC / TUM-VI folder", ("calib",)

@@ -11,12 +11,14 @@ from bag_factory import NS, SAMPLE, BagWriter, bag_path, frame_image, pinhole_ca
 from euroc_factory import FRAMES as EUROC_FRAMES
 from euroc_factory import make_euroc
 
-from semvo.camera import KannalaBrandtCamera
+from semvo.camera import KannalaBrandtCamera, load_calibration
 from semvo.cli import main
+from semvo.config import make_config
 from semvo.errors import SequenceError
 from semvo.io import Sequence, read_trajectory
 from semvo.io.euroc import euroc_to_sequence
-from semvo.io.recorded import BagSource, EurocSource, open_source
+from semvo.io.recorded import BagSource, EurocSource, RecordedSource, open_source
+from semvo.runner import run_sequence
 
 T0_NS = 1_700_000_000 * NS
 STEP_NS = NS // 10
@@ -152,3 +154,26 @@ def test_semvo_run_on_the_sample_as_an_euroc_folder_gives_the_samples_trajectory
     assert trajectory == (tmp_path / "sequence_run" / "trajectory.txt").read_bytes()
     summary = json.loads((tmp_path / "euroc_run" / "summary.json").read_text())
     assert summary["source"]["kind"] == "EuRoC / TUM-VI folder"
+
+
+class _StreamOfUnknownLength(RecordedSource):
+    """The sample's first 8 frames from a stream whose container gives no frame count (as some
+    videos do)."""
+
+    kind = "stream"
+
+    def __init__(self):
+        self._sample = Sequence(SAMPLE)
+        super().__init__(SAMPLE, load_calibration(SAMPLE / "calib.yaml"), None)
+
+    def __len__(self) -> int:
+        return 0
+
+    def _images(self):
+        for index in range(8):
+            yield float(self._sample.timestamps[index]), self._sample.read_image(index), f"frame {index}"
+
+
+def test_a_run_reads_a_stream_to_its_end_whatever_length_it_announces(tmp_path):
+    summary = run_sequence(_StreamOfUnknownLength(), make_config(), tmp_path / "run", quiet=True)
+    assert summary["frames"] == 8 and summary["source"]["kind"] == "stream"
