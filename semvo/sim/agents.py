@@ -244,6 +244,11 @@ class AgentSet:
 
     agents: tuple[Agent, ...]
 
+    @property
+    def triangle_capacity(self) -> int:
+        """The most triangles `mesh_at` can return: every agent's whole template."""
+        return sum(len(a.template) for a in self.agents)
+
     @cached_property
     def _arrays(self) -> dict:
         """Per-agent path parameters and the agents' templates stacked, with owners."""

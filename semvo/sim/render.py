@@ -92,13 +92,15 @@ _TEXEL_M, _TEXTURE = 12, 13
 _TABLE_ROWS = 14
 
 
-def _shading_table(mesh: Mesh, atlas: TextureAtlas, lighting: Lighting) -> np.ndarray:
+def _shading_table(mesh: Mesh, atlas: TextureAtlas, lighting: Lighting,
+                   out: np.ndarray | None = None) -> np.ndarray:
     """[14, N] float32, one column per triangle: texel coordinates (u, v) of vertex 0 and of the
-    two edges, the normal, tint * light (RGB), level-0 texel size (m) and texture id."""
+    two edges, the normal, tint * light (RGB), level-0 texel size (m) and texture id; written
+    into `out` [14, N] when given."""
     texel_m = atlas.texel_m[mesh.texture_ids]
     uv = mesh.uv_m / texel_m[:, None, None]
     light = lighting.ambient + lighting.sun * np.maximum(mesh.normals @ lighting.sun_direction(), 0.0)
-    table = np.empty((_TABLE_ROWS, len(mesh)), np.float32)
+    table = np.empty((_TABLE_ROWS, len(mesh)), np.float32) if out is None else out
     table[[_U0, _V0]] = uv[:, 0].T
     table[[_U_E1, _V_E1]] = (uv[:, 1] - uv[:, 0]).T
     table[[_U_E2, _V_E2]] = (uv[:, 2] - uv[:, 0]).T
@@ -159,8 +161,16 @@ class Renderer:
         self._bearings_cam = np.ascontiguousarray(grid[mask], np.float32)
         self._pixel_angle = self._pixel_angles(grid, mask)
         self._static_scene = _scene(world.mesh)
-        self._static_table = _shading_table(world.mesh, atlas, self.lighting)
-        self._static_classes = world.mesh.class_ids
+        # the static triangles' shading columns and classes, followed by room for the agents'
+        # (rewritten every frame): one table to gather from without a per-frame concatenation
+        n_static, n_agents = len(world.mesh), self.agents.triangle_capacity
+        self._table = np.empty((_TABLE_ROWS, n_static + n_agents), np.float32)
+        _shading_table(world.mesh, atlas, self.lighting, out=self._table[:, :n_static])
+        self._classes = np.empty(n_static + n_agents, np.uint8)
+        self._classes[:n_static] = world.mesh.class_ids
+        # per-hit gathers of the table land here (flat, viewed as [14, hits]): a fresh ~30 MB array
+        # a frame costs page faults
+        self._columns = np.empty(_TABLE_ROWS * len(self._pixel_index), np.float32)
         self._sky_zenith = np.asarray(self.lighting.sky_zenith, np.float32)
         self._sky_horizon = np.asarray(self.lighting.sky_horizon, np.float32)
         self._level_offsets = atlas.level_offsets.astype(np.int32)
@@ -207,7 +217,7 @@ class Renderer:
         centre32 = centre.astype(np.float32)
         hit = self._static_scene.run(np.broadcast_to(centre32, directions.shape), directions, output=1)
         prim, tfar, u, v = hit["primID"], hit["tfar"], hit["u"], hit["v"]
-        table, classes = self._static_table, self._static_classes
+        n_static = len(self.world.mesh)
         moving = np.zeros(len(prim), bool)
         velocity = None  # [N, 3] world velocity of the surface each ray hits, m/s (agents only)
         agents = self.agents.mesh_at(t, centre[:2], AGENT_RADIUS_M)
@@ -223,10 +233,11 @@ class Renderer:
             if exposure is not None:
                 velocity = np.zeros((len(prim), 3), np.float32)
                 velocity[agent_rays] = agents.velocity_mps[agent_hit["primID"][hits]]
-            table = np.concatenate([table, _shading_table(agent_mesh, self.atlas, self.lighting)], axis=1)
-            classes = np.concatenate([classes, agent_mesh.class_ids])
-            prim, tfar, u, v = prim.copy(), tfar.copy(), u.copy(), v.copy()
-            prim[agent_rays] = agent_hit["primID"][hits] + len(self.world.mesh)
+            n_agent = len(agent_mesh)
+            agent_columns = self._table[:, n_static:n_static + n_agent]
+            _shading_table(agent_mesh, self.atlas, self.lighting, out=agent_columns)
+            self._classes[n_static:n_static + n_agent] = agent_mesh.class_ids
+            prim[agent_rays] = agent_hit["primID"][hits] + n_static
             tfar[agent_rays] = agent_hit["tfar"][hits]
             u[agent_rays] = agent_hit["u"][hits]
             v[agent_rays] = agent_hit["v"][hits]
@@ -238,17 +249,17 @@ class Renderer:
             sky_rays, hits = np.flatnonzero(sky), np.flatnonzero(~sky)
             colour[:, sky_rays] = self._sky(directions[sky_rays])
             p = prim[hits]
-            colour[:, hits] = self._shade(table[:, p], u[hits], v[hits], tfar[hits], directions[hits],
-                                       self._pixel_angle[hits])
-            labels[hits] = classes[p]
+            colour[:, hits] = self._shade(self._gather(p), u[hits], v[hits], tfar[hits], directions[hits],
+                                          self._pixel_angle[hits])
+            labels[hits] = self._classes[p]
             depth[hits] = tfar[hits]
         else:
             safe_prim = np.maximum(prim, 0)
-            colour = self._shade(table[:, safe_prim], u, v, np.where(sky, np.float32(1.0), tfar), directions,
-                                 self._pixel_angle)
+            colour = self._shade(self._gather(safe_prim), u, v, np.where(sky, np.float32(1.0), tfar),
+                                 directions, self._pixel_angle)
             if sky.any():
                 colour[:, sky] = self._sky(directions[sky])
-            labels = np.where(sky, labels, classes[safe_prim])
+            labels = np.where(sky, labels, self._classes[safe_prim])
             depth = np.where(sky, depth, tfar)
         flow = None if exposure is None else self._exposure_flow(exposure, directions, depth, velocity)
         return self._finish(colour, labels, depth, moving, gain, noise_seed, flow)
@@ -320,6 +331,16 @@ class Renderer:
             mask[y0:y1, x0:x1] = True
         return np.flatnonzero(mask.ravel()[self._pixel_index])
 
+    def _gather(self, prim: np.ndarray) -> np.ndarray:
+        """[14, N] float32 C-contiguous shading-table columns of triangles `prim` [N] (static
+        ids, then agent ids after them), in the renderer's scratch buffer (valid until the next
+        call). Row-major on purpose: `table[:, prim]` would come out hit-major (column-major), and
+        every quantity the shading reads would then be a strided array (a strided np.exp alone
+        cost ~15 ms of a 1280x960 frame)."""
+        columns = self._columns[:_TABLE_ROWS * len(prim)].reshape(_TABLE_ROWS, len(prim))
+        # mode "clip": with "raise", np.take writes through a temporary copy (ids are in range)
+        return np.take(self._table, prim, axis=1, out=columns, mode="clip")
+
     def _shade(self, columns: np.ndarray, u, v, range_m, directions, pixel_angle) -> np.ndarray:
         """[3, N] float32 colours (RGB 0..255) of hits with shading-table `columns` [14, N] at
         barycentrics u, v [N], range [N] m, world ray directions [N, 3], pixel sizes [N] rad.
@@ -361,7 +382,7 @@ class Renderer:
         size -= 1
         iu &= size
         flat += iu
-        colour = self._texels_rgbx[flat].view(np.uint8).reshape(-1, 4)[:, :3].T.astype(np.float32)
+        colour = self._texels_rgbx[flat].view(np.uint8).reshape(-1, 4)[:, :3].T.astype(np.float32, order="C")
         colour *= columns[_COLOUR]
         # haze: blend towards the horizon colour, colour = horizon + (colour - horizon) * haze
         haze = np.multiply(range_m, np.float32(-1.0 / self.lighting.haze_m), out=columns[_TEXEL_M])
