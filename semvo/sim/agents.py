@@ -333,10 +333,9 @@ class AgentSet:
         arrays = self._arrays
         xy, heading, arc, keep, detailed = self._kept(t, near_xy, radius_m)
         selected = keep[arrays["owner"]] & (detailed[arrays["owner"]] | ~arrays["far_hidden"])
-        owner = arrays["owner"][selected]
-        tm = arrays["templates"]
-        local, n = _pose_limbs(tm.triangles[selected], tm.normals[selected], arrays["swing"][selected],
-                               arrays["pivot"][selected],
+        part = self._template_part(selected)
+        owner, tm = part["owner"], part["mesh"]
+        local, n = _pose_limbs(tm.triangles, tm.normals, part["swing"], part["pivot"],
                                (arrays["amplitude"] * np.sin(2 * np.pi * arc / arrays["cycle"]
                                                              + arrays["phase"]))[owner])
         c = np.cos(heading).astype(np.float32)[owner]
@@ -346,11 +345,31 @@ class AgentSet:
         world[..., 1] = s[:, None] * local[..., 0] + c[:, None] * local[..., 1] + xy[owner, 1, None]
         world[..., 2] = local[..., 2] + arrays["base"][owner, None]
         normals = np.stack([c * n[:, 0] - s * n[:, 1], s * n[:, 0] + c * n[:, 1], n[:, 2]], axis=1)
-        mesh = Mesh(world, tm.uv_m[selected], normals.astype(np.float32), tm.class_ids[selected],
-                    tm.texture_ids[selected], tm.tints[selected])
+        mesh = Mesh(world, tm.uv_m, normals.astype(np.float32), tm.class_ids, tm.texture_ids, tm.tints)
         speed = arrays["speed"][owner].astype(np.float32)
         velocity = np.stack([speed * c, speed * s, np.zeros_like(speed)], axis=1)
-        return AgentMesh(mesh, arrays["moving"][owner], velocity)
+        return AgentMesh(mesh, part["moving"], velocity)
+
+    @cached_property
+    def _last_part(self) -> dict:
+        """The template triangles of the previous `mesh_at` call (see `_template_part`)."""
+        return {}
+
+    def _template_part(self, selected: np.ndarray) -> dict:
+        """The template triangles `selected` [N] bool: "mesh" (agent frame, unposed), their
+        "owner" agents, limb "swing" and "pivot", and whether their agent is "moving". Frame
+        after frame the same agents are near the camera: the last selection is kept and
+        reused while it does not change (its arrays are shared, not to be written to)."""
+        last = self._last_part
+        if "selected" in last and np.array_equal(last["selected"], selected):
+            return last
+        arrays = self._arrays
+        owner = arrays["owner"][selected]
+        last.clear()
+        last.update(selected=selected, mesh=arrays["templates"].subset(selected), owner=owner,
+                    swing=arrays["swing"][selected], pivot=arrays["pivot"][selected],
+                    moving=arrays["moving"][owner])
+        return last
 
 
 def _far_hidden(agent: Agent) -> np.ndarray:

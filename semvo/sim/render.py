@@ -157,6 +157,7 @@ class Renderer:
         self._flow_grid_rays = ray_of_pixel[grid_pixels]  # -1: the grid point is not a valid pixel
         self._valid_rgb = np.repeat(mask[:, :, None], 3, axis=2).astype(np.uint8)
         self._pixel_index = np.flatnonzero(mask)
+        self._valid_flat = mask.ravel()  # scatters by this bool mask beat scatters by the index
         grid = camera.bearing_grid()
         self._bearings_cam = np.ascontiguousarray(grid[mask], np.float32)
         self._pixel_angle = self._pixel_angles(grid, mask)
@@ -219,25 +220,26 @@ class Renderer:
         prim, tfar, u, v = hit["primID"], hit["tfar"], hit["u"], hit["v"]
         n_static = len(self.world.mesh)
         moving = np.zeros(len(prim), bool)
-        velocity = None  # [N, 3] world velocity of the surface each ray hits, m/s (agents only)
+        agent_velocity = None  # [M, 3] world velocity of each agent triangle, m/s, when agents are cast
         agents = self.agents.mesh_at(t, centre[:2], AGENT_RADIUS_M)
         agent_mesh = agents.mesh
         rays = self._agent_rays(T_world_cam, *self.agents.bounding_spheres_at(t, centre[:2], AGENT_RADIUS_M))
         if len(agent_mesh) and len(rays):
-            limit = np.minimum(tfar[rays], np.float32(AGENT_RADIUS_M + 10.0))
-            agent_hit = _scene(agent_mesh).run(np.broadcast_to(centre32, (len(rays), 3)), directions[rays],
-                                               dists=limit, output=1)
+            every = len(rays) == len(prim)  # (an agent close by): no gathers of all rays
+            limit = np.minimum(tfar if every else tfar[rays], np.float32(AGENT_RADIUS_M + 10.0))
+            agent_hit = _scene(agent_mesh).run(np.broadcast_to(centre32, (len(rays), 3)),
+                                               directions if every else directions[rays], dists=limit,
+                                               output=1)
             hits = agent_hit["primID"] >= 0
-            agent_rays = rays[hits]
-            moving[agent_rays] = agents.moving[agent_hit["primID"][hits]]
-            if exposure is not None:
-                velocity = np.zeros((len(prim), 3), np.float32)
-                velocity[agent_rays] = agents.velocity_mps[agent_hit["primID"][hits]]
+            agent_rays = np.flatnonzero(hits) if every else rays[hits]
+            agent_prim = agent_hit["primID"][hits]
+            moving[agent_rays] = agents.moving[agent_prim]
+            agent_velocity = agents.velocity_mps
             n_agent = len(agent_mesh)
             agent_columns = self._table[:, n_static:n_static + n_agent]
             _shading_table(agent_mesh, self.atlas, self.lighting, out=agent_columns)
             self._classes[n_static:n_static + n_agent] = agent_mesh.class_ids
-            prim[agent_rays] = agent_hit["primID"][hits] + n_static
+            prim[agent_rays] = agent_prim + n_static
             tfar[agent_rays] = agent_hit["tfar"][hits]
             u[agent_rays] = agent_hit["u"][hits]
             v[agent_rays] = agent_hit["v"][hits]
@@ -261,15 +263,17 @@ class Renderer:
                 colour[:, sky] = self._sky(directions[sky])
             labels = np.where(sky, labels, self._classes[safe_prim])
             depth = np.where(sky, depth, tfar)
-        flow = None if exposure is None else self._exposure_flow(exposure, directions, depth, velocity)
+        flow = (None if exposure is None
+                else self._exposure_flow(exposure, directions, depth, prim, agent_velocity))
         return self._finish(colour, labels, depth, moving, gain, noise_seed, flow)
 
-    def _exposure_flow(self, exposure: Exposure, directions: np.ndarray, depth: np.ndarray,
-                       velocity: np.ndarray | None) -> np.ndarray | None:
+    def _exposure_flow(self, exposure: Exposure, directions: np.ndarray, depth: np.ndarray, prim: np.ndarray,
+                       agent_velocity: np.ndarray | None) -> np.ndarray | None:
         """[H, W, 2] float32 image motion (x, y) in pixels from the shutter's opening to its closing,
-        of the surfaces the rays see (directions [N, 3] world, depth [N] m, NaN = sky; velocity
-        [N, 3] m/s or None), computed on a FLOW_GRID_PX grid and interpolated; None when it is
-        shorter than MIN_BLUR_PX everywhere."""
+        of the surfaces the rays see (directions [N, 3] world, depth [N] m, NaN = sky; prim [N]
+        the triangle each ray sees, agents' after the static ones; agent_velocity [M, 3] m/s of
+        the agent triangles, or None), computed on a FLOW_GRID_PX grid and interpolated; None
+        when it is shorter than MIN_BLUR_PX everywhere."""
         rays = self._flow_grid_rays
         sampled = rays >= 0
         index = rays[sampled]
@@ -278,8 +282,12 @@ class Renderer:
         centre = exposure.T_world_cam_open[:3, 3] * 0.5 + exposure.T_world_cam_close[:3, 3] * 0.5
         # points in the world (sky: directions, at infinity); each pose sees them in its own frame
         points = centre + directions[index] * np.where(sky, 0.0, range_m)[:, None]
-        shift = (np.zeros_like(points) if velocity is None
-                 else velocity[index].astype(np.float64) * (exposure.duration_s / 2))
+        shift = np.zeros_like(points)  # agents' own motion over half the exposure, m
+        if agent_velocity is not None:
+            agent_triangle = prim[index] - len(self.world.mesh)
+            on_agent = agent_triangle >= 0
+            velocity = agent_velocity[agent_triangle[on_agent]].astype(np.float64)
+            shift[on_agent] = velocity * (exposure.duration_s / 2)
         pixels = []
         for T, sign in ((exposure.T_world_cam_open, -1.0), (exposure.T_world_cam_close, 1.0)):
             rotation = T[:3, :3]
@@ -417,10 +425,12 @@ class Renderer:
         if self.noise_std > 0:
             colour += self._noise(noise_seed)
         image = np.zeros((H, W, 3), np.uint8)
-        rgb8 = np.ascontiguousarray(np.clip(colour, 0, 255, out=colour).astype(np.uint8).T)
+        channels = np.clip(colour, 0, 255, out=colour).astype(np.uint8)
+        # [N, 3]: interleaved by OpenCV, 5x quicker than numpy's copy of channels.T
+        rgb8 = cv2.merge(tuple(channels)).reshape(-1, 3) if channels.size else channels.T.copy()
         # scatter whole 3-byte pixels (one element each) rather than three channels
         pixel = np.dtype((np.void, 3))
-        image.view(pixel).ravel()[self._pixel_index] = rgb8.view(pixel).ravel()
+        image.view(pixel).ravel()[self._valid_flat] = rgb8.view(pixel).ravel()
         if flow is not None:
             if self._pixel_grid is None:
                 columns_rows = np.mgrid[0:H, 0:W][::-1].transpose(1, 2, 0)
@@ -430,11 +440,11 @@ class Renderer:
             image = cv2.GaussianBlur(image, (0, 0), self.blur_sigma)
             image *= self._valid_rgb  # 0 outside the valid area again (an order quicker than a mask)
         full_labels = np.full(H * W, UNKNOWN, np.uint8)
-        full_labels[self._pixel_index] = labels
+        full_labels[self._valid_flat] = labels
         full_depth = np.full(H * W, np.nan, np.float32)
-        full_depth[self._pixel_index] = depth
+        full_depth[self._valid_flat] = depth
         full_moving = np.zeros(H * W, bool)
-        full_moving[self._pixel_index] = moving
+        full_moving[self._valid_flat] = moving
         return RenderOutput(image, full_labels.reshape(H, W), full_depth.reshape(H, W),
                             full_moving.reshape(H, W))
 
@@ -456,17 +466,29 @@ def _motion_blur(image: np.ndarray, flow: np.ndarray, grid: np.ndarray) -> np.nd
     longest = padded.reshape(tiles_y, BLUR_TILE_PX, tiles_x, BLUR_TILE_PX).max(axis=3).max(axis=1)
     blurred = image
     for step in range(1, MAX_BLUR_STEPS + 1):
-        tiles = np.argwhere(longest >= max(MIN_BLUR_PX, 2.0 ** (step - 1)))
-        if not len(tiles):
+        active = longest >= max(MIN_BLUR_PX, 2.0 ** (step - 1))
+        if not active.any():
             break
         source, blurred = blurred, blurred.copy()
         scale = np.float32(2.0 ** -(step + 1))
-        for ty, tx in tiles:
+        # a run of neighbouring tiles in a tile row is one window: each output pixel depends
+        # only on its own map entry, so this is the tile-by-tile result in fewer, larger calls
+        for ty, tx0, tx1 in _tile_runs(active):
             window = (slice(ty * BLUR_TILE_PX, (ty + 1) * BLUR_TILE_PX),
-                      slice(tx * BLUR_TILE_PX, (tx + 1) * BLUR_TILE_PX))
+                      slice(tx0 * BLUR_TILE_PX, tx1 * BLUR_TILE_PX))
             offset = flow[window] * scale
             at = grid[window]
             copies = [cv2.remap(source, at + offset, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT),
                       cv2.remap(source, at - offset, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)]
             blurred[window] = cv2.addWeighted(copies[0], 0.5, copies[1], 0.5, 0.0)
     return blurred
+
+
+def _tile_runs(active: np.ndarray) -> list[tuple[int, int, int]]:
+    """(tile row, first tile column, one past the last) of each run of consecutive True tiles
+    in each row of `active` [tiles_y, tiles_x] bool."""
+    padded = np.zeros((active.shape[0], active.shape[1] + 2), np.int8)
+    padded[:, 1:-1] = active
+    rows, edges = np.nonzero(np.diff(padded, axis=1))
+    return [(int(row), int(start), int(end)) for row, start, end in zip(rows[::2], edges[::2], edges[1::2],
+                                                                       strict=True)]
