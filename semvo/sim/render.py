@@ -174,7 +174,7 @@ class Renderer:
         self._columns = np.empty(_TABLE_ROWS * len(self._pixel_index), np.float32)
         self._sky_zenith = np.asarray(self.lighting.sky_zenith, np.float32)
         self._sky_horizon = np.asarray(self.lighting.sky_horizon, np.float32)
-        self._level_offsets = atlas.level_offsets.astype(np.int32)
+        self._level_offsets = np.ascontiguousarray(atlas.level_offsets, np.int32).ravel()  # [T * MIP_LEVELS]
         self._texels_rgbx = _packed_texels(atlas)
         self._noise_bank: np.ndarray | None = None
         self._pixel_grid: np.ndarray | None = None  # [H, W, 2] (column, row), made at the first blur
@@ -226,12 +226,12 @@ class Renderer:
         rays = self._agent_rays(T_world_cam, *self.agents.bounding_spheres_at(t, centre[:2], AGENT_RADIUS_M))
         if len(agent_mesh) and len(rays):
             every = len(rays) == len(prim)  # (an agent close by): no gathers of all rays
-            limit = np.minimum(tfar if every else tfar[rays], np.float32(AGENT_RADIUS_M + 10.0))
+            limit = np.minimum(tfar if every else np.take(tfar, rays), np.float32(AGENT_RADIUS_M + 10.0))
             agent_hit = _scene(agent_mesh).run(np.broadcast_to(centre32, (len(rays), 3)),
-                                               directions if every else directions[rays], dists=limit,
-                                               output=1)
+                                               directions if every else np.take(directions, rays, axis=0),
+                                               dists=limit, output=1)
             hits = agent_hit["primID"] >= 0
-            agent_rays = np.flatnonzero(hits) if every else rays[hits]
+            agent_rays = hits if every else rays[hits]  # a bool mask or indices of the rays
             agent_prim = agent_hit["primID"][hits]
             moving[agent_rays] = agents.moving[agent_prim]
             agent_velocity = agents.velocity_mps
@@ -248,13 +248,14 @@ class Renderer:
         depth = np.full(len(prim), np.nan, np.float32)
         colour = np.empty((3, len(prim)), np.float32)  # channel-major: long inner loops
         if sky.mean() > 0.1:  # shade the hits only (the gathers cost less than shading the sky)
+            # np.take: 2-4x quicker than fancy indexing (or bool masks) on these whole-frame arrays
             sky_rays, hits = np.flatnonzero(sky), np.flatnonzero(~sky)
-            colour[:, sky_rays] = self._sky(directions[sky_rays])
-            p = prim[hits]
-            colour[:, hits] = self._shade(self._gather(p), u[hits], v[hits], tfar[hits], directions[hits],
-                                          self._pixel_angle[hits])
-            labels[hits] = self._classes[p]
-            depth[hits] = tfar[hits]
+            colour[:, sky_rays] = self._sky(np.take(directions, sky_rays, axis=0))
+            p, range_m = np.take(prim, hits), np.take(tfar, hits)
+            colour[:, hits] = self._shade(self._gather(p), np.take(u, hits), np.take(v, hits), range_m,
+                                          np.take(directions, hits, axis=0), np.take(self._pixel_angle, hits))
+            labels[hits] = np.take(self._classes, p)
+            depth[hits] = range_m
         else:
             safe_prim = np.maximum(prim, 0)
             colour = self._shade(self._gather(safe_prim), u, v, np.where(sky, np.float32(1.0), tfar),
@@ -378,7 +379,10 @@ class Renderer:
         levels -= 1
         np.clip(levels, 0, MIP_LEVELS - 1, out=levels)
         size = np.right_shift(np.int32(TILE), levels)
-        flat = self._level_offsets[columns[_TEXTURE].astype(np.int32), levels]
+        texture = columns[_TEXTURE].astype(np.int32)
+        texture *= MIP_LEVELS
+        texture += levels
+        flat = np.take(self._level_offsets, texture)
         # texel coordinates at level L = floor(level-0 coordinates / 2^L), wrapped to the tile
         iv = np.floor(v_texel, out=v_texel).astype(np.int32)
         np.right_shift(iv, levels, out=iv)
@@ -390,7 +394,8 @@ class Renderer:
         size -= 1
         iu &= size
         flat += iu
-        colour = self._texels_rgbx[flat].view(np.uint8).reshape(-1, 4)[:, :3].T.astype(np.float32, order="C")
+        rgbx = np.take(self._texels_rgbx, flat).view(np.uint8).reshape(-1, 4)
+        colour = _transposed(rgbx)[:3].astype(np.float32)  # [3, N]
         colour *= columns[_COLOUR]
         # haze: blend towards the horizon colour, colour = horizon + (colour - horizon) * haze
         haze = np.multiply(range_m, np.float32(-1.0 / self.lighting.haze_m), out=columns[_TEXEL_M])
@@ -426,8 +431,7 @@ class Renderer:
             colour += self._noise(noise_seed)
         image = np.zeros((H, W, 3), np.uint8)
         channels = np.clip(colour, 0, 255, out=colour).astype(np.uint8)
-        # [N, 3]: interleaved by OpenCV, 5x quicker than numpy's copy of channels.T
-        rgb8 = cv2.merge(tuple(channels)).reshape(-1, 3) if channels.size else channels.T.copy()
+        rgb8 = _transposed(channels)  # [N, 3]
         # scatter whole 3-byte pixels (one element each) rather than three channels
         pixel = np.dtype((np.void, 3))
         image.view(pixel).ravel()[self._valid_flat] = rgb8.view(pixel).ravel()
@@ -482,6 +486,12 @@ def _motion_blur(image: np.ndarray, flow: np.ndarray, grid: np.ndarray) -> np.nd
                       cv2.remap(source, at - offset, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)]
             blurred[window] = cv2.addWeighted(copies[0], 0.5, copies[1], 0.5, 0.0)
     return blurred
+
+
+def _transposed(array: np.ndarray) -> np.ndarray:
+    """The transpose of a 2-D uint8 array, C-contiguous: OpenCV's blocked transpose is ~5x
+    quicker than numpy's copy of array.T on the [3 or 4, N] pixel arrays here."""
+    return cv2.transpose(array) if array.size else np.ascontiguousarray(array.T)
 
 
 def _tile_runs(active: np.ndarray) -> list[tuple[int, int, int]]:
