@@ -31,7 +31,7 @@ from semvo.sim.simulate import FrameJob, RunSettings, simulate_sequence  # noqa:
 from semvo.sim.writer import JPEG_QUALITY  # noqa: E402
 
 CASES = (("campus-static", (1280, 960)), ("campus-dynamic", (1280, 960)), ("street-vehicle", (1280, 960)),
-         ("campus-static", (640, 480)), ("campus-dynamic", (640, 480)))
+         ("campus-crowd", (1280, 960)), ("campus-static", (640, 480)), ("campus-dynamic", (640, 480)))
 
 
 def measure(name: str, resolution: tuple[int, int], frames: int, image_format: str) -> tuple[float, float]:

@@ -133,3 +133,21 @@ def test_crowd_frames_with_motion_blur_are_deterministic(make_simulation):
     first, second = (sim.render_frame(sim.renderer(camera), 30) for sim in (a, b))
     assert np.array_equal(first.image, second.image) and np.array_equal(first.moving, second.moving)
     assert first.moving.any()
+
+
+def test_agent_meshes_do_not_depend_on_the_calls_before(dynamic_sim):
+    agents = dynamic_sim.agents
+    near = dynamic_sim.motion.T_world_cam(0.0)[:2, 3]
+    # the same selection again (at the same and at a later time), a smaller one, all agents, the first
+    calls = [(0.0, near, 30.0), (0.0, near, 30.0), (0.02, near, 30.0), (0.2, near, 8.0), (0.3, None, np.inf),
+             (0.4, near, 30.0)]
+    sizes = set()
+    for t, near_xy, radius in calls:
+        kept = agents.mesh_at(t, near_xy, radius)
+        fresh = AgentSet(agents.agents).mesh_at(t, near_xy, radius)  # a new set: nothing kept from before
+        sizes.add(len(kept.mesh))
+        for field in ("triangles", "uv_m", "normals", "class_ids", "texture_ids", "tints"):
+            assert np.array_equal(getattr(kept.mesh, field), getattr(fresh.mesh, field)), field
+        assert np.array_equal(kept.moving, fresh.moving)
+        assert np.array_equal(kept.velocity_mps, fresh.velocity_mps)
+    assert len(sizes) >= 3

@@ -90,3 +90,16 @@ def test_casting_only_rays_near_agents_loses_no_agent_pixel(dynamic_sim, monkeyp
     full = renderer.render(T, 2.0)
     assert full.moving.any()
     assert np.array_equal(culled.labels, full.labels) and np.array_equal(culled.image, full.image)
+
+
+def test_a_frame_does_not_depend_on_the_frames_rendered_before(dynamic_sim):
+    camera = pal_camera(160, 120)
+    used = dynamic_sim.renderer(camera)
+    for index in (3, 40):  # other agents near the camera, more or fewer triangles
+        dynamic_sim.render_frame(used, index)
+    again = dynamic_sim.render_frame(used, 7)
+    fresh = dynamic_sim.render_frame(dynamic_sim.renderer(camera), 7)
+    assert again.moving.any()
+    for field in ("image", "labels", "moving"):
+        assert np.array_equal(getattr(again, field), getattr(fresh, field)), field
+    assert np.array_equal(again.depth_m, fresh.depth_m, equal_nan=True)
