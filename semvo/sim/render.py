@@ -92,13 +92,15 @@ _TEXEL_M, _TEXTURE = 12, 13
 _TABLE_ROWS = 14
 
 
-def _shading_table(mesh: Mesh, atlas: TextureAtlas, lighting: Lighting) -> np.ndarray:
+def _shading_table(mesh: Mesh, atlas: TextureAtlas, lighting: Lighting,
+                   out: np.ndarray | None = None) -> np.ndarray:
     """[14, N] float32, one column per triangle: texel coordinates (u, v) of vertex 0 and of the
-    two edges, the normal, tint * light (RGB), level-0 texel size (m) and texture id."""
+    two edges, the normal, tint * light (RGB), level-0 texel size (m) and texture id; written
+    into `out` [14, N] when given."""
     texel_m = atlas.texel_m[mesh.texture_ids]
     uv = mesh.uv_m / texel_m[:, None, None]
     light = lighting.ambient + lighting.sun * np.maximum(mesh.normals @ lighting.sun_direction(), 0.0)
-    table = np.empty((_TABLE_ROWS, len(mesh)), np.float32)
+    table = np.empty((_TABLE_ROWS, len(mesh)), np.float32) if out is None else out
     table[[_U0, _V0]] = uv[:, 0].T
     table[[_U_E1, _V_E1]] = (uv[:, 1] - uv[:, 0]).T
     table[[_U_E2, _V_E2]] = (uv[:, 2] - uv[:, 0]).T
@@ -155,15 +157,24 @@ class Renderer:
         self._flow_grid_rays = ray_of_pixel[grid_pixels]  # -1: the grid point is not a valid pixel
         self._valid_rgb = np.repeat(mask[:, :, None], 3, axis=2).astype(np.uint8)
         self._pixel_index = np.flatnonzero(mask)
+        self._valid_flat = mask.ravel()  # scatters by this bool mask beat scatters by the index
         grid = camera.bearing_grid()
         self._bearings_cam = np.ascontiguousarray(grid[mask], np.float32)
         self._pixel_angle = self._pixel_angles(grid, mask)
         self._static_scene = _scene(world.mesh)
-        self._static_table = _shading_table(world.mesh, atlas, self.lighting)
-        self._static_classes = world.mesh.class_ids
+        # the static triangles' shading columns and classes, followed by room for the agents'
+        # (rewritten every frame): one table to gather from without a per-frame concatenation
+        n_static, n_agents = len(world.mesh), self.agents.triangle_capacity
+        self._table = np.empty((_TABLE_ROWS, n_static + n_agents), np.float32)
+        _shading_table(world.mesh, atlas, self.lighting, out=self._table[:, :n_static])
+        self._classes = np.empty(n_static + n_agents, np.uint8)
+        self._classes[:n_static] = world.mesh.class_ids
+        # per-hit gathers of the table land here (flat, viewed as [14, hits]): a fresh ~30 MB array
+        # a frame costs page faults
+        self._columns = np.empty(_TABLE_ROWS * len(self._pixel_index), np.float32)
         self._sky_zenith = np.asarray(self.lighting.sky_zenith, np.float32)
         self._sky_horizon = np.asarray(self.lighting.sky_horizon, np.float32)
-        self._level_offsets = atlas.level_offsets.astype(np.int32)
+        self._level_offsets = np.ascontiguousarray(atlas.level_offsets, np.int32).ravel()  # [T * MIP_LEVELS]
         self._texels_rgbx = _packed_texels(atlas)
         self._noise_bank: np.ndarray | None = None
         self._pixel_grid: np.ndarray | None = None  # [H, W, 2] (column, row), made at the first blur
@@ -207,26 +218,28 @@ class Renderer:
         centre32 = centre.astype(np.float32)
         hit = self._static_scene.run(np.broadcast_to(centre32, directions.shape), directions, output=1)
         prim, tfar, u, v = hit["primID"], hit["tfar"], hit["u"], hit["v"]
-        table, classes = self._static_table, self._static_classes
+        n_static = len(self.world.mesh)
         moving = np.zeros(len(prim), bool)
-        velocity = None  # [N, 3] world velocity of the surface each ray hits, m/s (agents only)
+        agent_velocity = None  # [M, 3] world velocity of each agent triangle, m/s, when agents are cast
         agents = self.agents.mesh_at(t, centre[:2], AGENT_RADIUS_M)
         agent_mesh = agents.mesh
         rays = self._agent_rays(T_world_cam, *self.agents.bounding_spheres_at(t, centre[:2], AGENT_RADIUS_M))
         if len(agent_mesh) and len(rays):
-            limit = np.minimum(tfar[rays], np.float32(AGENT_RADIUS_M + 10.0))
-            agent_hit = _scene(agent_mesh).run(np.broadcast_to(centre32, (len(rays), 3)), directions[rays],
+            every = len(rays) == len(prim)  # (an agent close by): no gathers of all rays
+            limit = np.minimum(tfar if every else np.take(tfar, rays), np.float32(AGENT_RADIUS_M + 10.0))
+            agent_hit = _scene(agent_mesh).run(np.broadcast_to(centre32, (len(rays), 3)),
+                                               directions if every else np.take(directions, rays, axis=0),
                                                dists=limit, output=1)
             hits = agent_hit["primID"] >= 0
-            agent_rays = rays[hits]
-            moving[agent_rays] = agents.moving[agent_hit["primID"][hits]]
-            if exposure is not None:
-                velocity = np.zeros((len(prim), 3), np.float32)
-                velocity[agent_rays] = agents.velocity_mps[agent_hit["primID"][hits]]
-            table = np.concatenate([table, _shading_table(agent_mesh, self.atlas, self.lighting)], axis=1)
-            classes = np.concatenate([classes, agent_mesh.class_ids])
-            prim, tfar, u, v = prim.copy(), tfar.copy(), u.copy(), v.copy()
-            prim[agent_rays] = agent_hit["primID"][hits] + len(self.world.mesh)
+            agent_rays = hits if every else rays[hits]  # a bool mask or indices of the rays
+            agent_prim = agent_hit["primID"][hits]
+            moving[agent_rays] = agents.moving[agent_prim]
+            agent_velocity = agents.velocity_mps
+            n_agent = len(agent_mesh)
+            agent_columns = self._table[:, n_static:n_static + n_agent]
+            _shading_table(agent_mesh, self.atlas, self.lighting, out=agent_columns)
+            self._classes[n_static:n_static + n_agent] = agent_mesh.class_ids
+            prim[agent_rays] = agent_prim + n_static
             tfar[agent_rays] = agent_hit["tfar"][hits]
             u[agent_rays] = agent_hit["u"][hits]
             v[agent_rays] = agent_hit["v"][hits]
@@ -235,30 +248,33 @@ class Renderer:
         depth = np.full(len(prim), np.nan, np.float32)
         colour = np.empty((3, len(prim)), np.float32)  # channel-major: long inner loops
         if sky.mean() > 0.1:  # shade the hits only (the gathers cost less than shading the sky)
+            # np.take: 2-4x quicker than fancy indexing (or bool masks) on these whole-frame arrays
             sky_rays, hits = np.flatnonzero(sky), np.flatnonzero(~sky)
-            colour[:, sky_rays] = self._sky(directions[sky_rays])
-            p = prim[hits]
-            colour[:, hits] = self._shade(table[:, p], u[hits], v[hits], tfar[hits], directions[hits],
-                                       self._pixel_angle[hits])
-            labels[hits] = classes[p]
-            depth[hits] = tfar[hits]
+            colour[:, sky_rays] = self._sky(np.take(directions, sky_rays, axis=0))
+            p, range_m = np.take(prim, hits), np.take(tfar, hits)
+            colour[:, hits] = self._shade(self._gather(p), np.take(u, hits), np.take(v, hits), range_m,
+                                          np.take(directions, hits, axis=0), np.take(self._pixel_angle, hits))
+            labels[hits] = np.take(self._classes, p)
+            depth[hits] = range_m
         else:
             safe_prim = np.maximum(prim, 0)
-            colour = self._shade(table[:, safe_prim], u, v, np.where(sky, np.float32(1.0), tfar), directions,
-                                 self._pixel_angle)
+            colour = self._shade(self._gather(safe_prim), u, v, np.where(sky, np.float32(1.0), tfar),
+                                 directions, self._pixel_angle)
             if sky.any():
                 colour[:, sky] = self._sky(directions[sky])
-            labels = np.where(sky, labels, classes[safe_prim])
+            labels = np.where(sky, labels, self._classes[safe_prim])
             depth = np.where(sky, depth, tfar)
-        flow = None if exposure is None else self._exposure_flow(exposure, directions, depth, velocity)
+        flow = (None if exposure is None
+                else self._exposure_flow(exposure, directions, depth, prim, agent_velocity))
         return self._finish(colour, labels, depth, moving, gain, noise_seed, flow)
 
-    def _exposure_flow(self, exposure: Exposure, directions: np.ndarray, depth: np.ndarray,
-                       velocity: np.ndarray | None) -> np.ndarray | None:
+    def _exposure_flow(self, exposure: Exposure, directions: np.ndarray, depth: np.ndarray, prim: np.ndarray,
+                       agent_velocity: np.ndarray | None) -> np.ndarray | None:
         """[H, W, 2] float32 image motion (x, y) in pixels from the shutter's opening to its closing,
-        of the surfaces the rays see (directions [N, 3] world, depth [N] m, NaN = sky; velocity
-        [N, 3] m/s or None), computed on a FLOW_GRID_PX grid and interpolated; None when it is
-        shorter than MIN_BLUR_PX everywhere."""
+        of the surfaces the rays see (directions [N, 3] world, depth [N] m, NaN = sky; prim [N]
+        the triangle each ray sees, agents' after the static ones; agent_velocity [M, 3] m/s of
+        the agent triangles, or None), computed on a FLOW_GRID_PX grid and interpolated; None
+        when it is shorter than MIN_BLUR_PX everywhere."""
         rays = self._flow_grid_rays
         sampled = rays >= 0
         index = rays[sampled]
@@ -267,8 +283,12 @@ class Renderer:
         centre = exposure.T_world_cam_open[:3, 3] * 0.5 + exposure.T_world_cam_close[:3, 3] * 0.5
         # points in the world (sky: directions, at infinity); each pose sees them in its own frame
         points = centre + directions[index] * np.where(sky, 0.0, range_m)[:, None]
-        shift = (np.zeros_like(points) if velocity is None
-                 else velocity[index].astype(np.float64) * (exposure.duration_s / 2))
+        shift = np.zeros_like(points)  # agents' own motion over half the exposure, m
+        if agent_velocity is not None:
+            agent_triangle = prim[index] - len(self.world.mesh)
+            on_agent = agent_triangle >= 0
+            velocity = agent_velocity[agent_triangle[on_agent]].astype(np.float64)
+            shift[on_agent] = velocity * (exposure.duration_s / 2)
         pixels = []
         for T, sign in ((exposure.T_world_cam_open, -1.0), (exposure.T_world_cam_close, 1.0)):
             rotation = T[:3, :3]
@@ -320,6 +340,16 @@ class Renderer:
             mask[y0:y1, x0:x1] = True
         return np.flatnonzero(mask.ravel()[self._pixel_index])
 
+    def _gather(self, prim: np.ndarray) -> np.ndarray:
+        """[14, N] float32 C-contiguous shading-table columns of triangles `prim` [N] (static
+        ids, then agent ids after them), in the renderer's scratch buffer (valid until the next
+        call). Row-major on purpose: `table[:, prim]` would come out hit-major (column-major), and
+        every quantity the shading reads would then be a strided array (a strided np.exp alone
+        cost ~15 ms of a 1280x960 frame)."""
+        columns = self._columns[:_TABLE_ROWS * len(prim)].reshape(_TABLE_ROWS, len(prim))
+        # mode "clip": with "raise", np.take writes through a temporary copy (ids are in range)
+        return np.take(self._table, prim, axis=1, out=columns, mode="clip")
+
     def _shade(self, columns: np.ndarray, u, v, range_m, directions, pixel_angle) -> np.ndarray:
         """[3, N] float32 colours (RGB 0..255) of hits with shading-table `columns` [14, N] at
         barycentrics u, v [N], range [N] m, world ray directions [N, 3], pixel sizes [N] rad.
@@ -349,7 +379,10 @@ class Renderer:
         levels -= 1
         np.clip(levels, 0, MIP_LEVELS - 1, out=levels)
         size = np.right_shift(np.int32(TILE), levels)
-        flat = self._level_offsets[columns[_TEXTURE].astype(np.int32), levels]
+        texture = columns[_TEXTURE].astype(np.int32)
+        texture *= MIP_LEVELS
+        texture += levels
+        flat = np.take(self._level_offsets, texture)
         # texel coordinates at level L = floor(level-0 coordinates / 2^L), wrapped to the tile
         iv = np.floor(v_texel, out=v_texel).astype(np.int32)
         np.right_shift(iv, levels, out=iv)
@@ -361,7 +394,8 @@ class Renderer:
         size -= 1
         iu &= size
         flat += iu
-        colour = self._texels_rgbx[flat].view(np.uint8).reshape(-1, 4)[:, :3].T.astype(np.float32)
+        rgbx = np.take(self._texels_rgbx, flat).view(np.uint8).reshape(-1, 4)
+        colour = _transposed(rgbx)[:3].astype(np.float32)  # [3, N]
         colour *= columns[_COLOUR]
         # haze: blend towards the horizon colour, colour = horizon + (colour - horizon) * haze
         haze = np.multiply(range_m, np.float32(-1.0 / self.lighting.haze_m), out=columns[_TEXEL_M])
@@ -396,10 +430,11 @@ class Renderer:
         if self.noise_std > 0:
             colour += self._noise(noise_seed)
         image = np.zeros((H, W, 3), np.uint8)
-        rgb8 = np.ascontiguousarray(np.clip(colour, 0, 255, out=colour).astype(np.uint8).T)
+        channels = np.clip(colour, 0, 255, out=colour).astype(np.uint8)
+        rgb8 = _transposed(channels)  # [N, 3]
         # scatter whole 3-byte pixels (one element each) rather than three channels
         pixel = np.dtype((np.void, 3))
-        image.view(pixel).ravel()[self._pixel_index] = rgb8.view(pixel).ravel()
+        image.view(pixel).ravel()[self._valid_flat] = rgb8.view(pixel).ravel()
         if flow is not None:
             if self._pixel_grid is None:
                 columns_rows = np.mgrid[0:H, 0:W][::-1].transpose(1, 2, 0)
@@ -409,11 +444,11 @@ class Renderer:
             image = cv2.GaussianBlur(image, (0, 0), self.blur_sigma)
             image *= self._valid_rgb  # 0 outside the valid area again (an order quicker than a mask)
         full_labels = np.full(H * W, UNKNOWN, np.uint8)
-        full_labels[self._pixel_index] = labels
+        full_labels[self._valid_flat] = labels
         full_depth = np.full(H * W, np.nan, np.float32)
-        full_depth[self._pixel_index] = depth
+        full_depth[self._valid_flat] = depth
         full_moving = np.zeros(H * W, bool)
-        full_moving[self._pixel_index] = moving
+        full_moving[self._valid_flat] = moving
         return RenderOutput(image, full_labels.reshape(H, W), full_depth.reshape(H, W),
                             full_moving.reshape(H, W))
 
@@ -435,17 +470,35 @@ def _motion_blur(image: np.ndarray, flow: np.ndarray, grid: np.ndarray) -> np.nd
     longest = padded.reshape(tiles_y, BLUR_TILE_PX, tiles_x, BLUR_TILE_PX).max(axis=3).max(axis=1)
     blurred = image
     for step in range(1, MAX_BLUR_STEPS + 1):
-        tiles = np.argwhere(longest >= max(MIN_BLUR_PX, 2.0 ** (step - 1)))
-        if not len(tiles):
+        active = longest >= max(MIN_BLUR_PX, 2.0 ** (step - 1))
+        if not active.any():
             break
         source, blurred = blurred, blurred.copy()
         scale = np.float32(2.0 ** -(step + 1))
-        for ty, tx in tiles:
+        # a run of neighbouring tiles in a tile row is one window: each output pixel depends
+        # only on its own map entry, so this is the tile-by-tile result in fewer, larger calls
+        for ty, tx0, tx1 in _tile_runs(active):
             window = (slice(ty * BLUR_TILE_PX, (ty + 1) * BLUR_TILE_PX),
-                      slice(tx * BLUR_TILE_PX, (tx + 1) * BLUR_TILE_PX))
+                      slice(tx0 * BLUR_TILE_PX, tx1 * BLUR_TILE_PX))
             offset = flow[window] * scale
             at = grid[window]
             copies = [cv2.remap(source, at + offset, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT),
                       cv2.remap(source, at - offset, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)]
             blurred[window] = cv2.addWeighted(copies[0], 0.5, copies[1], 0.5, 0.0)
     return blurred
+
+
+def _transposed(array: np.ndarray) -> np.ndarray:
+    """The transpose of a 2-D uint8 array, C-contiguous: OpenCV's blocked transpose is ~5x
+    quicker than numpy's copy of array.T on the [3 or 4, N] pixel arrays here."""
+    return cv2.transpose(array) if array.size else np.ascontiguousarray(array.T)
+
+
+def _tile_runs(active: np.ndarray) -> list[tuple[int, int, int]]:
+    """(tile row, first tile column, one past the last) of each run of consecutive True tiles
+    in each row of `active` [tiles_y, tiles_x] bool."""
+    padded = np.zeros((active.shape[0], active.shape[1] + 2), np.int8)
+    padded[:, 1:-1] = active
+    rows, edges = np.nonzero(np.diff(padded, axis=1))
+    return [(int(row), int(start), int(end)) for row, start, end in zip(rows[::2], edges[::2], edges[1::2],
+                                                                       strict=True)]
