@@ -14,10 +14,25 @@ observations the track is marked inconsistent for good.
 
 Class policy. A track whose reference class (the class at the pixel when the reference was
 taken, or in `PolicyMode.WINDOW` any class of the reference set) is in `drop_classes` (default:
-the dynamic classes of the table, and sky) is dropped. With `policy_verifies_motion`, a track
-of a *dynamic* class in that list is not dropped at once but put on probation (`on_probation`):
-the odometry uses it while the geometry agrees that it is static and drops it for good the first
-time its landmark is an outlier, so parked cars keep serving while moving ones go.
+the dynamic classes of the table, and sky) is dropped. With `policy_verifies_motion` (default
+on), a track of a dynamic class in `verified_classes` (default: car) is not dropped at once but
+put on probation (`on_probation`): the odometry uses it while the geometry agrees that it is
+static and drops it for good the first time its landmark is an outlier of the frame's absolute
+pose or of the window's bundle adjustment. With `probation_by_object` (default on) such catches
+are pooled per object, the connected region of the class in the frame's label map: two caught
+tracks, or a quarter of the object's probation tracks, catch the whole object, and the landmarks
+of its tracks leave the map.
+
+The decision rule, and why: labels tell what *can* move, geometry tells what *does*, and each
+is trusted where it is reliable. People, riders and bicycles are dropped on their label alone:
+they are nearly always moving in the scenes this is for, their limbs move even when they stand,
+and the classic hard case, a group walking along with the robot at its speed, looks static to
+any geometric test. Cars are rigid and often parked, and a parked car is near, well-textured,
+high-parallax structure (DynaSLAM lost accuracy on KITTI by dropping them); a moving car breaks
+the geometry at once and visibly, so the geometry decides, per object. Sky is dropped (nothing
+there is static at a finite depth). `mover_margin_px` (off by default) also drops tracks beside
+the classes dropped at once. The measurements behind the defaults are in eval/STUDIES.md,
+section `semantics.gate` (the gate on campus-crowd).
 
 Call `update` once per frame on the tracker's tracks; calling it again in the same frame (e.g.
 after a keyframe replenishment) only reads labels for the tracks not yet labelled that frame.
@@ -36,6 +51,10 @@ from semvo.classes import UNKNOWN_LABEL, ClassTable
 from semvo.frontend.tracks import Tracks
 
 MAX_CLASSES = 64
+
+DEFAULT_VERIFIED_CLASSES = ("car",)
+"""The classes whose motion the geometry decides by default (`verified_classes` None): rigid,
+and often parked."""
 
 
 class PolicyMode(StrEnum):
@@ -68,19 +87,20 @@ class SemanticGateConfig:
     at once (on the dropped classes; in WINDOW mode also within `window_px` of them), so their
     share of the feature budget goes to the classes that are kept. Off by default: it changed
     the accuracy only within chance (eval/STUDIES.md, section `semantics.gate.policy_guides_detection`)."""
-    policy_verifies_motion: bool = False
-    """With the class policy on, tracks of the dynamic classes in `drop_classes` are put on
+    policy_verifies_motion: bool = True
+    """With the class policy on, tracks of the dynamic classes in `verified_classes` are put on
     probation instead of being dropped (`GateResult.on_probation`): the odometry uses them
     while their landmark agrees with the geometry, and drops the track for good at the first
     frame its landmark is a RANSAC or bundle-adjustment outlier (other landmarks get
     `landmark_max_outlier_frames` and may be mapped again). Static classes in the list (sky)
     are still dropped at once. Class ids tell what *can* move; this lets the geometry tell what
-    does, so parked cars (near, static, high-parallax structure) keep serving. Off by default
+    does, so parked cars (near, static, high-parallax structure) keep serving
     (eval/STUDIES.md, section `semantics.gate.policy_verifies_motion`)."""
     verified_classes: tuple[str, ...] | None = None
     """With `policy_verifies_motion`, the dynamic classes whose tracks go on probation; the other
-    dynamic classes in `drop_classes` are dropped at once. None: every dynamic class there."""
-    probation_by_object: bool = False
+    dynamic classes in `drop_classes` are dropped at once. None: those of DEFAULT_VERIFIED_CLASSES
+    (car) that the class table has among the dynamic classes dropped."""
+    probation_by_object: bool = True
     """With `policy_verifies_motion`, an object is caught moving as a whole: when at least
     `object_caught_tracks` of the probation tracks in one connected region of a verified class
     (8-connected in the frame's label map), or a quarter of them, are caught in a frame, every
@@ -203,7 +223,10 @@ class SemanticGate:
                              f"(classes: {', '.join(sorted(known))})")
         self.drop_names = tuple(names)
         verified = self.config.verified_classes
-        if verified is not None:
+        if verified is None:
+            verified = tuple(name for name in DEFAULT_VERIFIED_CLASSES
+                             if name in names and class_table[name].dynamic)
+        else:
             wrong = [name for name in verified if name not in names or not class_table[name].dynamic]
             if wrong:
                 raise ValueError(f"verified_classes {wrong}: not dynamic classes of drop_classes "
@@ -217,7 +240,7 @@ class SemanticGate:
             cls = class_table[name]
             self._drop_label[cls.id] = True
             self._drop_bits |= self.bit_of_label[cls.id]
-            if cls.dynamic and self.config.policy_verifies_motion and (verified is None or name in verified):
+            if cls.dynamic and self.config.policy_verifies_motion and name in verified:
                 self._probation_label[cls.id] = True
             else:
                 self._drop_at_once_bits |= self.bit_of_label[cls.id]
@@ -296,14 +319,14 @@ class SemanticGate:
         return (sets == 0) | (ref_set == 0) | ((sets & ref_set) != 0)
 
     def detection_mask(self, labels_annular: np.ndarray | None) -> np.ndarray | None:
-        """bool [H, W], where the policy would drop a corner born there: pixels of the dropped
-        classes (LABEL mode: a newborn's reference is its own pixel's class), and in WINDOW mode
-        every pixel within `window_px` of them. None when there are no labels, the policy is
-        off, or `policy_guides_detection` is off."""
+        """bool [H, W], where the policy would drop a corner born there: pixels of the classes
+        dropped at once (LABEL mode: a newborn's reference is its own pixel's class; classes on
+        probation are not dropped at birth), and in WINDOW mode every pixel within `window_px` of
+        them. None when there are no labels, the policy is off, or `policy_guides_detection` is off."""
         cfg = self.config
         if labels_annular is None or not cfg.class_policy or not cfg.policy_guides_detection:
             return None
-        dropped = self._drop_label[np.asarray(labels_annular)].view(np.uint8)
+        dropped = (self._drop_label & ~self._probation_label)[np.asarray(labels_annular)].view(np.uint8)
         if cfg.policy_mode is PolicyMode.WINDOW and cfg.window_px > 0:
             side = 2 * cfg.window_px + 1
             dropped = cv2.dilate(dropped, np.ones((side, side), np.uint8))

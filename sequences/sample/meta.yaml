@@ -1,7 +1,8 @@
-name: campus-dynamic-1
+name: campus-crowd-1
 rate_hz: 10.0
-description: mobile robot on campus sidewalks among many walking pedestrians, cyclists
-  and driving cars (semvo simulate, scenario campus-dynamic, seed 1)
+description: 'mobile robot on a busy campus walkway: pedestrians and groups walking
+  with it, towards it and across at 1-4 m, a group walking along at its speed, cyclists,
+  cars on the road, some parked (semvo simulate, scenario campus-crowd, seed 1)'
 classes:
 - id: 0
   name: road

@@ -29,20 +29,20 @@ SAMPLE = Path(__file__).resolve().parents[2] / "sequences" / "sample"
 # (semantics, RANSAC seed) -> (sha256 of trajectory.txt, sha256 of keyframes.txt)
 EXPECTED = {
     ("none", 0): (
-        "ca4751107784a09018b0655159b53c56a0add790b11afb33d363ae9ea353da7c",
-        "cd95e1b8cc531095c06849aeb920cfb905a0893d8055f0d168a5211d915f6e1c",
+        "8909c7c58d8051860af440e50cd85b8a8ed674c173966f36c1d749ee8a16df17",
+        "94644a66f5958a9a2659429b06d3d6771354e966f3de0b5304b1a2f165f028de",
     ),
     ("none", 1): (
-        "d09617f0d69aa00dd557c8fa105ce4ead98434603108c4f55ddce708a1e823dd",
-        "a3ac267bc5d4ef30277bccb0f22ce4029e695bd41c3bfeb226ac5d82b2aca796",
+        "14733f9814002215999d8461e6ae8491871d920115513397cd710e17909ccfba",
+        "cc483896552813a56cc5272bc46cb26e08f9317e2eafc04089788ab446ab2e33",
     ),
     ("gt", 0): (
-        "4c5d740ba8dbf900d81ef2f3c42178472329821510dd45ae946ed77fadfe50d5",
-        "072dbcc2aad75a15e96b0a065e89631a9ad6903aaef7e76a2cac8e6f6c379b86",
+        "6b2f8a89db48281268496aa826d9a8a6cd287a32ac1f6d602c36a0fcc743b103",
+        "46fbd65d058975a0f41f002df3ab6524785fe7d68d5b10e2b06d552a629be717",
     ),
     ("gt", 1): (
-        "b2c02ba08bdd595c55f96189033dcb45896b31807f44814e6a2f32223aaf4ac0",
-        "eb5fb1db544d5eb347b6c3a20eefef2edf54df7a18e5309ee7fc8521d7672a69",
+        "18d4ec3c48ed98b2614fedb826bd75bd601c80fa1b34fdb91f7ed69d2fe7499c",
+        "2d3511665b6347da9598c9905acb8e06098ca58d49852f7b5b5957696defebd3",
     ),
 }
 

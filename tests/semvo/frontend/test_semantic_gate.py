@@ -142,13 +142,17 @@ def test_class_policy_drops_dynamic_classes_and_sky(class_table):
     labels[:30] = SKY
     labels[60:90, 20:60] = CAR
     pixels = [[40.0, 75.0], [80.0, 100.0], [130.0, 60.0], [80.0, 10.0]]  # car, road, building, sky
-    gate = SemanticGate(SemanticGateConfig(), class_table)
+    gate = SemanticGate(SemanticGateConfig(policy_verifies_motion=False), class_table)
     assert set(gate.drop_names) == {"car", "person", "rider", "bicycle", "sky"}
     tracks = start(pixels)
     result = gate.update(tracks, labels)
     np.testing.assert_array_equal(result.dropped_by_policy, [True, False, False, True])
     np.testing.assert_array_equal(result.usable, [False, True, True, False])
     assert result.rejected == 2
+    # By default the geometry decides about the car: it is on probation, sky is dropped.
+    default = SemanticGate(SemanticGateConfig(), class_table).update(start(pixels), labels)
+    np.testing.assert_array_equal(default.on_probation, [True, False, False, False])
+    np.testing.assert_array_equal(default.usable, [True, True, True, False])
     custom = SemanticGate(SemanticGateConfig(drop_classes=("road",)), class_table)
     np.testing.assert_array_equal(custom.update(start(pixels), labels).usable, [True, False, True, True])
     off = SemanticGate(SemanticGateConfig(class_policy=False), class_table)
@@ -176,7 +180,8 @@ def test_policy_that_verifies_motion_puts_movable_classes_on_probation(class_tab
     np.testing.assert_array_equal(result.usable, [True, True, False, False, True])
     np.testing.assert_array_equal(result.on_probation, [True, False, False, False, True])
     # Probation is the policy's: with the policy off, or verification off, nobody is on it.
-    for config in (SemanticGateConfig(policy_verifies_motion=True, class_policy=False), SemanticGateConfig()):
+    for config in (SemanticGateConfig(policy_verifies_motion=True, class_policy=False),
+                   SemanticGateConfig(policy_verifies_motion=False)):
         assert not SemanticGate(config, class_table).update(start(pixels), labels).on_probation.any()
 
 
@@ -205,7 +210,7 @@ def test_objects_are_the_connected_regions_of_verified_classes(class_table):
     objects = SemanticGate(config, class_table).update(start(pixels), labels).object_ids
     assert objects[0] == objects[1] > 0 and objects[2] > 0 and objects[2] != objects[0]
     assert objects[3] == 0  # road: not on probation
-    plain = SemanticGateConfig(policy_verifies_motion=True, consistency=False)
+    plain = SemanticGateConfig(policy_verifies_motion=True, consistency=False, probation_by_object=False)
     assert not SemanticGate(plain, class_table).update(start(pixels), labels).object_ids.any()
 
 
@@ -258,8 +263,10 @@ def test_one_catch_on_a_large_object_is_not_enough():
 
 def test_policy_modes_at_a_silhouette(class_table):
     labels = split_labels(50)
-    label_mode = SemanticGate(SemanticGateConfig(consistency=False), class_table)
-    window_mode = SemanticGate(SemanticGateConfig(consistency=False, policy_mode="window"), class_table)
+    drop_at_once = SemanticGateConfig(consistency=False, policy_verifies_motion=False)
+    label_mode = SemanticGate(drop_at_once, class_table)
+    window_mode = SemanticGate(SemanticGateConfig(consistency=False, policy_verifies_motion=False,
+                                                  policy_mode="window"), class_table)
     assert window_mode.config.policy_mode is PolicyMode.WINDOW
     assert label_mode.update(start([[51.0, 60.0]]), labels).usable.all()  # the road side
     assert not window_mode.update(start([[51.0, 60.0]]), labels).usable.any()
@@ -331,7 +338,8 @@ def test_detection_mask_is_where_the_policy_would_drop_a_newborn(class_table):
     labels = np.full((120, 160), ROAD, dtype=np.uint8)
     labels[60:90, 20:60] = CAR
     labels[:30] = SKY
-    gate = SemanticGate(SemanticGateConfig(window_px=2, policy_guides_detection=True), class_table)
+    gate = SemanticGate(SemanticGateConfig(window_px=2, policy_guides_detection=True,
+                                           policy_verifies_motion=False), class_table)
     mask = gate.detection_mask(labels)
     assert mask.dtype == bool and mask.shape == labels.shape
     assert mask[75, 40] and mask[10, 80]  # car, sky
@@ -340,10 +348,14 @@ def test_detection_mask_is_where_the_policy_would_drop_a_newborn(class_table):
     verdict = gate.update(start(pixels), labels)
     rows, cols = pixels[:, 1].astype(int), pixels[:, 0].astype(int)
     np.testing.assert_array_equal(mask[rows, cols], verdict.dropped_by_policy)
-    window = SemanticGate(SemanticGateConfig(window_px=2, policy_mode="window", policy_guides_detection=True),
-                          class_table)
+    window = SemanticGate(SemanticGateConfig(window_px=2, policy_mode="window", policy_guides_detection=True,
+                                             policy_verifies_motion=False), class_table)
     rim = window.detection_mask(labels)
     assert rim[75, 61] and not rim[75, 63]  # WINDOW mode: also the car's rim, 2 px wide
+    # A class on probation is not dropped at birth: corners may be born on a car.
+    verifying = SemanticGate(SemanticGateConfig(policy_guides_detection=True), class_table)
+    verified = verifying.detection_mask(labels)
+    assert not verified[75, 40] and verified[10, 80]
     assert gate.detection_mask(None) is None
     policy_off = SemanticGateConfig(class_policy=False, policy_guides_detection=True)
     assert SemanticGate(policy_off, class_table).detection_mask(labels) is None
@@ -355,7 +367,8 @@ def test_tracker_replenishes_off_the_dropped_classes(class_table, pal_camera, sc
     image = scenes.masked(scenes.make_texture(seed=7), pal_camera)
     labels = np.full(image.shape[:2], ROAD, dtype=np.uint8)
     labels[:, :160] = CAR
-    gate = SemanticGate(SemanticGateConfig(policy_guides_detection=True), class_table)
+    config = SemanticGateConfig(policy_guides_detection=True, policy_verifies_motion=False)
+    gate = SemanticGate(config, class_table)
     tracker = FeatureTracker(pal_camera, DetectorConfig(max_features=150, min_distance_px=6), TrackerConfig())
     tracks = tracker.track(image, avoid=gate.detection_mask(labels))
     assert len(tracks) > 40

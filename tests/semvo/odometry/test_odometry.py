@@ -565,18 +565,18 @@ def cylinder_with_cars(panorama: np.ndarray, camera, frames: int = 60, radius_m:
 
 @pytest.mark.slow
 def test_class_policy_that_verifies_motion_keeps_a_parked_car_and_not_a_moving_one(tmp_path):
-    """With `policy_verifies_motion`, a parked car's tracks serve the pose as with the gate off,
+    """With `policy_verifies_motion` (the default), a parked car's tracks serve the pose as with the gate off,
     while the class policy alone drops them; a moving car's landmarks are dropped for good at
     their first disagreement with the geometry, so it yields fewer RANSAC outliers and inliers."""
     camera = load_calibration(CALIB_640)
     panorama = read_image(texture_panorama(tmp_path / "panorama.png"))
     frames = list(cylinder_with_cars(panorama, camera))
     truth = np.array([T for _, _, T in frames])[:, :3, 3]
-    verify = {"semantics": {"gate": {"policy_verifies_motion": True}}}
+    drop_at_once = {"semantics": {"gate": {"policy_verifies_motion": False}}}
     configs = {
         "none": with_semantics(make_config(), "none"),
-        "policy": with_semantics(make_config(), "gt", "policy"),
-        "verify": with_semantics(make_config("default", verify), "gt", "policy"),
+        "policy": with_semantics(make_config("default", drop_at_once), "gt", "policy"),
+        "verify": with_semantics(make_config(), "gt", "policy"),  # the default: cars verified
     }
     states = {}
     for name, config in configs.items():
