@@ -4,6 +4,7 @@ mean and its paired intervals. Works on the figures of ``eval.suite``."""
 
 from __future__ import annotations
 
+from eval.dose_response import DoseSequence, format_dose_response_section
 from eval.paired import chance_pairs, format_paired_change, format_relative_change
 from eval.report import format_cell
 from eval.suite import NO_GT_PAIRED_METRICS, NO_GT_REPORT_METRICS, PAIRED_METRICS, REPORT_METRICS
@@ -20,13 +21,18 @@ def format_compare_report(
     semantics_source: str,
     plotted: dict[str, dict[str, str]],
     variants: list[str],
+    dose_sequences: list[DoseSequence] | None = None,
+    gated_variants: list[str] = (),
+    dose_plot: str | None = None,
 ) -> str:
     """report.md of `semvo compare`. `results`: {sequence: {variant: figures averaged over seeds}}
     (``eval.suite.averaged_over_seeds``; a run that could not be evaluated has n/a figures and
     its reason in `evaluation_error`); `means`: {variant: mean figures} over the sequences;
     `semantics_source`: where the gated runs' labels came from (gt, files, swaftnet);
     `plotted`: {sequence: {kind of plot: its file, relative to the report}}; `variants`: the report order, the
-    reference (gate off) first."""
+    reference (gate off) first. `dose_sequences` (those with motion/ masks, each its own level):
+    a dose-response section of `gated_variants` against the reference, sequences in order of
+    their moving share, linking `dose_plot` (relative to the report) when given."""
     seeds = sorted({int(seed) for runs in results.values() for metrics in runs.values()
                     for seed in metrics.get("runs", {})})
     lines = [
@@ -69,6 +75,8 @@ def format_compare_report(
     if len(results) >= 2:
         lines += [f"## Mean over {len(results)} sequences", ""] + _table(means, reference) + [""]
         lines += _paired_table(results, variants)
+    if dose_sequences:
+        lines += format_dose_response_section(dose_sequences, list(gated_variants), reference, dose_plot)
     return "\n".join(lines)
 
 

@@ -101,3 +101,52 @@ def _save(figure, path: Path) -> Path:
     figure.savefig(path, dpi=110)
     plt.close(figure)
     return path
+
+
+def plot_dose_response(rows_by_variant: dict[str, list], path: str | Path) -> Path | None:
+    """Write `path` (PNG): the change of the mean ATE and of the mean velocity error std against
+    the moving share (%), one series per gated variant with its 90% intervals as error bars, and
+    each chance row (the reference against itself with another RANSAC seed) as a band of its
+    interval. `rows_by_variant`: {gated variant: ``eval.dose_response.dose_response_rows``}.
+    Returns None (and writes nothing) when no row has both a moving share and a change."""
+    from eval.dose_response import CHANGED_METRICS
+
+    plotted = {variant: [row for row in rows if not row.is_chance and row.moving_share is not None
+                         and any(row.changes[key] for key in CHANGED_METRICS)]
+               for variant, rows in rows_by_variant.items()}
+    if not any(plotted.values()):
+        return None
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    chance = next((rows for rows in rows_by_variant.values() if any(row.is_chance for row in rows)), [])
+    chance = [row for row in chance if row.is_chance]
+    titles = {"ape_trans_rmse_pct": "change of the mean ATE",
+              "velocity_err_std": "change of the mean vel err std"}
+    figure, panels = plt.subplots(1, len(CHANGED_METRICS), figsize=(11, 4.2))
+    for axes, key in zip(panels, CHANGED_METRICS, strict=True):
+        for row in chance:
+            change = row.changes[key]
+            if change is None:
+                continue
+            # One pair has no interval: the band is then the line of its change alone.
+            low = change.change if change.low is None else change.low
+            high = change.change if change.high is None else change.high
+            axes.axhspan(100 * low, 100 * high, color="0.85", zorder=0)
+            axes.axhline(100 * change.change, color="0.5", lw=0.8, ls=":", label=row.label)
+        for variant, rows in plotted.items():
+            points = [(100 * row.moving_share, row.changes[key], row.label)
+                      for row in rows if row.changes[key]]
+            if not points:
+                continue
+            shares = np.array([share for share, _, _ in points])
+            changes = np.array([100 * change.change for _, change, _ in points])
+            below = [0.0 if c.low is None else 100 * (c.change - c.low) for _, c, _ in points]
+            above = [0.0 if c.high is None else 100 * (c.high - c.change) for _, c, _ in points]
+            # Points, not a line: the levels are different worlds (the crowd is no campus-dynamic).
+            axes.errorbar(shares, changes, yerr=[below, above], fmt="o", capsize=4, lw=1.2, label=variant)
+            for share, change, label in zip(shares, changes, (label for *_, label in points), strict=True):
+                axes.annotate(label, (share, change), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        axes.axhline(0, color="k", lw=0.6)
+        axes.set(xlabel="moving share of the view (%)", ylabel="change with semantics (%)", title=titles[key])
+        axes.legend(loc="best", fontsize=7)
+    return _save(figure, path)
