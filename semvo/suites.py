@@ -6,7 +6,13 @@ figures to eval/, which writes the reports.
 compare: every sequence is run without semantics and with each part of the semantic gate
 (consistency only, class policy only, both), once per RANSAC seed, or existing run folders are
 taken as they are; eval/ computes the metrics; DIR/report.md, DIR/metrics.json and
-DIR/plots/*.png are written.
+DIR/plots/*.png are written. Sequences with motion/ masks also get the dose-response table
+(eval/dose_response.py): the gate's change against each sequence's moving share.
+
+bench: the default suite (eval/RESULTS.md), or `--suite dynamic`, the dose-response suite:
+campus-dynamic at 0, 1, 2 and 4 times its agents and campus-crowd over several world seeds,
+without semantics and with each variant of GATED_VARIANTS, for the change of ATE and of velocity
+error std against the moving share of the view.
 """
 
 from __future__ import annotations
@@ -24,8 +30,9 @@ from eval.files import write_text_atomically
 from eval.results_report import format_results
 from eval.suite import averaged_over_seeds, mean_over_sequences, run_figures
 from semvo.config import GATE_PARTS, OdometryConfig, SemanticsMode, make_config, with_semantics
-from semvo.errors import SemvoError
+from semvo.errors import SemvoError, SequenceError
 from semvo.io import Sequence
+from semvo.io.motion import MOTION_DIR, moving_share
 from semvo.io.output import OutputError, make_folder
 from semvo.runner import RunResult, evaluate_run, run_and_evaluate
 from semvo.semantics_source import label_reader
@@ -40,6 +47,10 @@ VARIANTS = (NO_GATE, *GATE_PARTS)
 
 WITH_AND_WITHOUT = (NO_GATE, WHOLE_GATE)
 """The variants that `semvo bench` runs on a sequence without moving agents."""
+
+GATED_VARIANTS = (WHOLE_GATE,)
+"""The gated variants that the dose-response reports set against `none` (`semvo bench --suite
+dynamic` runs them; `semvo compare` reports those of them it ran)."""
 
 COMPARE_RANSAC_SEEDS = (0, 1)
 """`semvo compare` runs every variant with each of these RANSAC seeds by default: the change
@@ -185,7 +196,8 @@ def compare(
     and plots. A sequence's figures are averaged over its seeds. Returns metrics.json's content:
     {"sequences": {sequence: {variant: figures}}, "mean": {variant: figures}}, each sequence by
     a name that tells it apart from the others (`distinguishing_names`), which also names its
-    run folders in out_dir/runs/."""
+    run folders in out_dir/runs/; with "moving_share": {sequence: {frames, mean, p10, max}} of
+    the sequences with motion/ masks, which with two or more get the dose-response table."""
     from eval.plots import plot_comparison, plot_speed_profiles
 
     _check_ransac_seeds(ransac_seeds)
@@ -199,6 +211,9 @@ def compare(
     out_dir = make_folder(out_dir)
     collected = {path: _collected_run(path) for path in inputs if path not in sequences}
     label_of = _names_of_the_sequences(inputs, sequences, collected)
+    # Read (and checked) before the runs too: a malformed mask is refused now, not hours later.
+    shares = {label: moving_share(Sequence(path)) for path, label in label_of.items() if path.is_dir()
+              and (path / MOTION_DIR).is_dir()}
     # sequence -> variant -> seed -> figures
     by_seed: dict[str, dict[str, dict[int, dict]]] = {label: {} for label in label_of.values()}
     groundtruths: dict[str, Path | None] = {}
@@ -237,10 +252,34 @@ def compare(
                          for kind, path in zip(kinds, written, strict=True)}
     means = mean_over_sequences(results, list(VARIANTS))
     metrics = {"sequences": results, "mean": means}
+    dose_sequences, dose_plot = _dose_sequences_of(results, shares), None
+    if shares:
+        metrics["moving_share"] = {name: dataclasses.asdict(share) for name, share in shares.items()}
+    if len(dose_sequences) >= 2:
+        from eval.dose_response import dose_response_rows
+        from eval.plots import plot_dose_response
+
+        gated_variants = [variant for variant in GATED_VARIANTS if variant in VARIANTS]
+        written = plot_dose_response({variant: dose_response_rows(dose_sequences, variant, NO_GATE)
+                                      for variant in gated_variants}, out_dir / "plots" / "dose_response.png")
+        dose_plot = written.relative_to(out_dir).as_posix() if written else None
     write_text_atomically(out_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
-    report = format_compare_report(results, means, mode.value, plotted, list(VARIANTS))
+    # One sequence's dose-response row would repeat its own table: the section needs two.
+    report = format_compare_report(results, means, mode.value, plotted, list(VARIANTS),
+                                   dose_sequences if len(dose_sequences) >= 2 else None,
+                                   list(GATED_VARIANTS), dose_plot)
     write_text_atomically(out_dir / "report.md", report)
     return metrics
+
+
+def _dose_sequences_of(results: dict[str, dict[str, dict]], shares: dict) -> list:
+    """compare's sequences with motion/ masks as dose-response sequences, each its own level:
+    {variant: {RANSAC seed: figures}} of its runs and its moving share (`shares`: {name: MovingShare})."""
+    from eval.dose_response import DoseSequence
+
+    return [DoseSequence(name, name, shares[name].mean,
+                         {variant: figures["runs"] for variant, figures in runs.items()}, shares[name].p10)
+            for name, runs in results.items() if name in shares]
 
 
 def _all_evaluated(figures: dict) -> bool:
@@ -315,31 +354,50 @@ def _variant_and_seed_of(run_dir: Path) -> tuple[str, int]:
     return next((name for name, gate_parts in GATE_PARTS.items() if gate_parts == parts), NO_GATE), seed
 
 
-def _suite_sequences(cache: Path, frames: int | None, quiet: bool) -> list[tuple[Path, bool]]:
-    """(sequence folder, has dynamic agents) of the simulator's benchmark suite, rendered once."""
+def _rendered(scenario, folder: Path, frames: int, seed: int, resolution: tuple[int, int], quiet: bool,
+              label: str, with_motion: bool = False) -> Path:
+    """`folder` holding `frames` frames of (scenario, seed) at `resolution`: rendered unless an
+    earlier suite left it complete (and with motion/ masks, when `with_motion`)."""
     from tqdm import tqdm
 
-    from semvo.sim.scenarios import BENCHMARK_SUITE, get_scenario
     from semvo.sim.simulate import simulate_sequence
+
+    if not _complete(folder, frames) or (with_motion and not (folder / MOTION_DIR).is_dir()):
+        if folder.exists():
+            import shutil
+
+            shutil.rmtree(folder)
+        simulate_sequence(
+            scenario,
+            folder,
+            frames,
+            seed,
+            resolution,
+            progress=lambda it, n=label: tqdm(it, desc=f"simulate {n}", disable=quiet, leave=False),
+        )
+    return folder
+
+
+def _complete(folder: Path, frames: int) -> bool:
+    """Whether `folder` is a sequence of `frames` frames (an interrupted render has fewer, or none)."""
+    if not (folder / "groundtruth.txt").is_file():
+        return False
+    try:
+        return len(Sequence(folder)) == frames
+    except SequenceError:
+        return False
+
+
+def _suite_sequences(cache: Path, frames: int | None, quiet: bool) -> list[tuple[Path, bool]]:
+    """(sequence folder, has dynamic agents) of the simulator's benchmark suite, rendered once."""
+    from semvo.sim.scenarios import BENCHMARK_SUITE, get_scenario
 
     sequences = []
     for name, seed in BENCHMARK_SUITE:
         scenario = get_scenario(name)
         count = frames or scenario.frames
-        folder = cache / f"{name}-{seed}-{count}"
-        if not (folder / "groundtruth.txt").is_file() or len(Sequence(folder)) != count:
-            if folder.exists():
-                import shutil
-
-                shutil.rmtree(folder)
-            simulate_sequence(
-                scenario,
-                folder,
-                count,
-                seed,
-                scenario.resolution,
-                progress=lambda it, n=name: tqdm(it, desc=f"simulate {n}", disable=quiet, leave=False),
-            )
+        folder = _rendered(scenario, cache / f"{name}-{seed}-{count}", count, seed, scenario.resolution,
+                           quiet, name)
         sequences.append((folder, name != "campus-static"))
     return sequences
 
@@ -365,6 +423,30 @@ def _real_sequences(shared_data: Path, cache: Path) -> list[Path]:
     return [kitti, cylinder]
 
 
+SUITES = ("default", "dynamic")
+"""`semvo bench --suite`: the benchmark suite (eval/RESULTS.md) or the dose-response suite."""
+
+DEFAULT_RESULTS = {"default": Path("eval/RESULTS.md"), "dynamic": Path("eval/DOSE_RESPONSE.md")}
+"""The results file of each suite when `--results` is not given."""
+
+DOSE_LEVELS: tuple[tuple[str, str, float], ...] = (
+    ("campus-dynamic x0", "campus-dynamic", 0.0),
+    ("campus-dynamic x1", "campus-dynamic", 1.0),
+    ("campus-dynamic x2", "campus-dynamic", 2.0),
+    ("campus-dynamic x4", "campus-dynamic", 4.0),
+    ("campus-crowd", "campus-crowd", 1.0),
+)
+"""(level, scenario, agent density factor) of the dose-response suite: campus-dynamic from its
+static twin (x0) to 4x its traffic, and the crowd; one row of the report each."""
+
+DOSE_SEEDS = (901, 902, 903)
+"""World seeds of the dose-response suite (other studies keep to their own seed ranges, so that
+no figure is measured on the seeds a design was tried on)."""
+
+DOSE_FRAMES = 300
+DOSE_RESOLUTION = (640, 480)
+
+
 def bench(
     results_path: Path,
     cache: Path,
@@ -372,18 +454,29 @@ def bench(
     shared_data: Path | None = None,
     quiet: bool = False,
     ransac_seeds: tuple[int, ...] = BENCH_RANSAC_SEEDS,
+    suite: str = "default",
+    seeds: tuple[int, ...] | None = None,
+    resolution: tuple[int, int] | None = None,
+    gated_variants: tuple[str, ...] = GATED_VARIANTS,
 ) -> str:
-    """Run the benchmark suite (simulated, KITTI excerpt, real-texture cylinder when shared data
-    is there) with and without semantics, every run once per RANSAC seed (the odometry's
-    `seed`); write `results_path` (markdown) and return it."""
+    """Run a suite with and without semantics, every run once per RANSAC seed (the odometry's
+    `seed`); write `results_path` (markdown) and return it. `suite` "default": the benchmark
+    suite (simulated, KITTI excerpt, real-texture cylinder when shared data is there) at each
+    scenario's resolution; "dynamic": the dose-response suite (`bench_dynamic`, which alone takes
+    `seeds`, `resolution` and `gated_variants`)."""
+    if suite not in SUITES:
+        raise SemvoError(f"--suite: unknown suite '{suite}' (known: {', '.join(SUITES)})")
+    if suite == "dynamic":
+        return bench_dynamic(results_path, cache, DOSE_FRAMES if frames is None else frames,
+                             DOSE_SEEDS if seeds is None else seeds, resolution or DOSE_RESOLUTION, quiet,
+                             ransac_seeds, gated_variants)
+    for option, value in (("--seeds", seeds), ("--resolution", resolution)):
+        if value is not None:
+            raise SemvoError(f"{option}: only for --suite dynamic (the default suite renders fixed seeds "
+                             "at each scenario's resolution)")
     _check_ransac_seeds(ransac_seeds)
-    if frames is not None and frames < 1:
-        raise SemvoError(f"--frames must be at least 1, got {frames}")
-    # Before the hours of running, not after: where the results go must be writable.
-    results_path = Path(results_path)
-    make_folder(results_path.parent)
-    if results_path.is_dir():
-        raise OutputError(f"{results_path}: is a folder; the results need a file name (e.g. RESULTS.md)")
+    _check_frames(frames)
+    results_path = _writable_results(results_path)
     cache = make_folder(cache)
     runs_root = cache / "runs"
     # Moving agents: every gate part; labels without them: with and without; no labels: without.
@@ -397,9 +490,89 @@ def bench(
              "dynamic": run.entry.name in dynamic, "ransac_seed": run.ransac_seed}
             for run in run_suite(entries, make_config(), ransac_seeds, runs_root, quiet)]
     text = format_results(rows, list(VARIANTS))
+    _write_results(results_path, text, runs_root)
+    return text
+
+
+def bench_dynamic(
+    results_path: Path,
+    cache: Path,
+    frames: int = DOSE_FRAMES,
+    seeds: tuple[int, ...] = DOSE_SEEDS,
+    resolution: tuple[int, int] = DOSE_RESOLUTION,
+    quiet: bool = False,
+    ransac_seeds: tuple[int, ...] = BENCH_RANSAC_SEEDS,
+    gated_variants: tuple[str, ...] = GATED_VARIANTS,
+) -> str:
+    """The dose-response suite: every level of DOSE_LEVELS with each world seed of `seeds`,
+    `frames` frames at `resolution` (rendered once into `cache`), run without semantics and with
+    each of `gated_variants` (gt labels), every run once per RANSAC seed; write `results_path`
+    (markdown: the dose-response table of each gated variant with the chance row, and every
+    run) and the plot RESULTS-STEM_dose_response.png next to it; return the markdown."""
+    from eval.dose_response import DoseSequence, dose_response_rows, format_dose_response_results
+    from eval.plots import plot_dose_response
+    from semvo.sim.scenarios import get_scenario, with_agent_density
+
+    _check_ransac_seeds(ransac_seeds)
+    _check_frames(frames)
+    if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
+        raise SemvoError(f"--seeds: need distinct world seeds >= 0, got {list(seeds)}")
+    unknown = [variant for variant in gated_variants if variant not in GATE_PARTS]
+    if not gated_variants or unknown:
+        raise SemvoError(f"gated variants: need some of {', '.join(GATE_PARTS)}, got {list(gated_variants)}")
+    results_path = _writable_results(results_path)
+    cache = make_folder(cache)
+    runs_root = cache / "runs"
+    width, height = resolution
+    entries, levels = [], {}
+    for level, scenario_name, density in DOSE_LEVELS:
+        scenario = with_agent_density(get_scenario(scenario_name), density)
+        for seed in seeds:
+            name = f"{level.replace(' ', '-')}-{seed}-{frames}-{width}x{height}"
+            folder = _rendered(scenario, cache / name, frames, seed, resolution, quiet, name,
+                               with_motion=True)
+            entries.append(SuiteEntry(name, Sequence(folder), (NO_GATE, *gated_variants)))
+            levels[name] = level
+    by_seed: dict[str, dict[str, dict[int, dict]]] = {entry.name: {} for entry in entries}
+    for run in run_suite(entries, make_config(), ransac_seeds, runs_root, quiet):
+        figures = _run_figures(run.run_dir, run.entry.sequence.path / "groundtruth.txt", run.result)
+        if figures.get("tracked_fraction") is None:  # a run too short to evaluate still tracked (little)
+            figures["tracked_fraction"] = run.result.summary.get("tracked_fraction")
+        by_seed[run.entry.name].setdefault(run.variant, {})[run.ransac_seed] = figures
+    sequences = []
+    for entry in entries:
+        share = moving_share(entry.sequence)
+        sequences.append(DoseSequence(levels[entry.name], entry.name, share.mean if share else None,
+                                      by_seed[entry.name], share.p10 if share else None))
+    plot_path = results_path.with_name(f"{results_path.stem}_dose_response.png")
+    written = plot_dose_response({variant: dose_response_rows(sequences, variant, NO_GATE)
+                                  for variant in gated_variants}, plot_path)
+    levels_text = ", ".join(level for level, _, _ in DOSE_LEVELS)
+    suite_text = (f"The dose-response suite: {levels_text} (campus-dynamic at 0 to 4 times its moving "
+                  f"agents), world seeds {', '.join(map(str, seeds))}, {frames} frames at {width}x{height}.")
+    text = format_dose_response_results(sequences, list(gated_variants), NO_GATE,
+                                        written.name if written else None, suite_text)
+    _write_results(results_path, text, runs_root)
+    return text
+
+
+def _check_frames(frames: int | None) -> None:
+    if frames is not None and frames < 1:
+        raise SemvoError(f"--frames must be at least 1, got {frames}")
+
+
+def _writable_results(results_path: Path) -> Path:
+    """`results_path`, its folder made: checked before the hours of running, not after."""
+    results_path = Path(results_path)
+    make_folder(results_path.parent)
+    if results_path.is_dir():
+        raise OutputError(f"{results_path}: is a folder; the results need a file name (e.g. RESULTS.md)")
+    return results_path
+
+
+def _write_results(results_path: Path, text: str, runs_root: Path) -> None:
     try:
         write_text_atomically(results_path, text)
     except OSError as exc:
         raise OutputError(f"{results_path}: cannot write the results ({exc.strerror}); every run's "
                           f"summary.json is kept under {runs_root}") from exc
-    return text

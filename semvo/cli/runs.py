@@ -133,11 +133,35 @@ def _add_compare(commands: Commands) -> None:
 def _add_bench(commands: Commands) -> None:
     parser = commands.add(
         "bench",
-        "run the benchmark suite with and without semantics; write eval/RESULTS.md",
-        "semvo bench --frames 300",
+        "run the benchmark suite with and without semantics; write eval/RESULTS.md (or, with "
+        "--suite dynamic, the dose-response suite: the gate's change against the moving share)",
+        "semvo bench --frames 300\n"
+        "  semvo bench --suite dynamic --seeds 901 902 --results runs/dose/RESULTS.md",
         bench,
     )
-    parser.add_argument("--frames", type=int, help="frames per simulated sequence (default: each scenario's)")
+    parser.add_argument(
+        "--suite",
+        default="default",
+        metavar="NAME",
+        help="default: the simulator's benchmark suite, KITTI excerpt and real-texture cylinder; "
+        "dynamic: campus-dynamic at agent density 0, 1, 2, 4 and campus-crowd, several world seeds "
+        "each, without semantics and with the whole gate (writes RESULTS-STEM_dose_response.png too)",
+    )
+    parser.add_argument(
+        "--frames",
+        type=int,
+        help="frames per simulated sequence (default: each scenario's; --suite dynamic: 300)",
+    )
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        metavar="SEED",
+        help="--suite dynamic: world seeds of every level (default 901 902 903)",
+    )
+    parser.add_argument(
+        "--resolution", metavar="WxH", help="--suite dynamic: image size of the renders (default 640x480)"
+    )
     parser.add_argument(
         "--cache",
         type=Path,
@@ -145,7 +169,9 @@ def _add_bench(commands: Commands) -> None:
         help="where simulated sequences and runs are kept (default runs/bench)",
     )
     parser.add_argument(
-        "--results", type=Path, default=Path("eval/RESULTS.md"), help="markdown file to write"
+        "--results",
+        type=Path,
+        help="markdown file to write (default eval/RESULTS.md; --suite dynamic: eval/DOSE_RESPONSE.md)",
     )
     add_ransac_seeds(
         parser,
@@ -237,13 +263,20 @@ def compare(args: argparse.Namespace, quiet: bool = False) -> int:
 
 
 def bench(args: argparse.Namespace, quiet: bool = False) -> int:
+    from semvo.sim.simulate import parse_resolution
+    from semvo.suites import DEFAULT_RESULTS, SUITES
     from semvo.suites import bench as run_bench
 
+    if args.suite not in SUITES:  # a one-line error, as every other one
+        raise SemvoError(f"--suite: unknown suite '{args.suite}' (known: {', '.join(SUITES)})")
+    results = args.results or DEFAULT_RESULTS[args.suite]
     shared = args.shared_data if args.shared_data.is_dir() else None
-    text = run_bench(args.results, args.cache, args.frames, shared, quiet=quiet,
-                     ransac_seeds=tuple(args.ransac_seeds))
+    resolution = parse_resolution(args.resolution) if args.resolution else None
+    text = run_bench(results, args.cache, args.frames, shared, quiet=quiet,
+                     ransac_seeds=tuple(args.ransac_seeds), suite=args.suite,
+                     seeds=tuple(args.seeds) if args.seeds else None, resolution=resolution)
     print(text)
-    print(f"wrote {args.results}")
+    print(f"wrote {results}")
     return 0
 
 

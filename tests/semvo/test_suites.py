@@ -184,3 +184,55 @@ def test_distinguishing_names_end_each_path_where_it_differs():
     paths = [Path(p) for p in ("/data/day1/rec", "/data/day2/rec", "/data/other", "/x/a/b/c", "/y/a/b/c")]
     names = ["rec", "rec", "campus", "c", "c"]
     assert distinguishing_names(paths, names) == ["day1/rec", "day2/rec", "campus", "x/a/b/c", "y/a/b/c"]
+
+
+@pytest.mark.slow
+def test_bench_dynamic_suite_writes_the_dose_response_table_and_plot(tmp_path):
+    """`semvo bench --suite dynamic` on a tiny render (one world seed, one RANSAC seed): every
+    level rendered with motion masks, run without semantics and with the whole gate, one row per
+    level in order of moving share, the plot next to the results; `semvo compare` of its run
+    folders gives the same dose-response table, one row per sequence."""
+    results = tmp_path / "out" / "DOSE.md"
+    args = ["--suite", "dynamic", "--frames", 12, "--resolution", "320x240", "--seeds", 950,
+            "--ransac-seeds", 0, "--cache", tmp_path / "cache", "--results", results, "-q"]
+    result = semvo("bench", *args)
+    assert result.returncode == 0, result.stderr
+    text = results.read_text()
+    assert "`both` against `none`:" in text and "chance:" not in text  # one RANSAC seed: no chance row
+    rows = [line for line in text.splitlines() if line.startswith("| campus-") and " | 1 | " in line[:40]]
+    levels = [row.split(" | ")[0][2:] for row in rows]
+    assert sorted(levels) == sorted(["campus-dynamic x0", "campus-dynamic x1", "campus-dynamic x2",
+                                     "campus-dynamic x4", "campus-crowd"])
+    shares = [float(row.split(" | ")[2].rstrip("%")) for row in rows]
+    assert shares == sorted(shares) and shares[0] == 0.0 and levels[0] == "campus-dynamic x0"
+    assert (tmp_path / "out" / "DOSE_dose_response.png").stat().st_size > 5000
+    assert "(DOSE_dose_response.png)" in text
+    runs = tmp_path / "cache" / "runs"
+    for variant in ("none", "both"):
+        assert (runs / f"campus-crowd-950-12-320x240-{variant}" / "summary.json").is_file()
+    assert not (runs / "campus-crowd-950-12-320x240-policy").exists()
+    compared = semvo("compare", *sorted(runs.iterdir()), "--out", tmp_path / "cmp", "-q")
+    assert compared.returncode == 0, compared.stderr
+    report = (tmp_path / "cmp" / "report.md").read_text()
+    section = report[report.index("## Dose-response"):]
+    # named as compare names sequences: meta.yaml's name, or the folder's where names collide
+    x0, crowd = "| campus-dynamic-x0-950-12-320x240 | 1 | 0.0% |", "| campus-crowd-950 |"
+    assert section.index(x0) < section.index(crowd)
+    metrics = json.loads((tmp_path / "cmp" / "metrics.json").read_text())
+    assert metrics["moving_share"]["campus-crowd-950"]["mean"] > 0.02
+
+
+@pytest.mark.slow
+def test_suite_renders_are_reused_when_complete_and_redone_when_interrupted(tmp_path):
+    from semvo.sim.scenarios import get_scenario
+    from semvo.suites import _rendered
+
+    scenario = get_scenario("campus-crowd")
+    folder = _rendered(scenario, tmp_path / "crowd", 3, 950, (160, 120), True, "crowd", with_motion=True)
+    first = (folder / "images" / "000000.jpg").stat().st_mtime_ns
+    assert _rendered(scenario, folder, 3, 950, (160, 120), True, "crowd", with_motion=True) == folder
+    assert (folder / "images" / "000000.jpg").stat().st_mtime_ns == first
+    for image in (folder / "images").iterdir():  # interrupted before its first frame was written
+        image.unlink()
+    _rendered(scenario, folder, 3, 950, (160, 120), True, "crowd", with_motion=True)
+    assert len(list((folder / "images").iterdir())) == 3 and len(list((folder / "motion").iterdir())) == 3

@@ -52,6 +52,19 @@ def test_help_lists_every_command_and_version_prints():
      "semvo simulate: error: --seed must be >= 0, got -3"),
     (["bench", "--results", "tests"],
      "semvo bench: error: tests: is a folder; the results need a file name (e.g. RESULTS.md)"),
+    (["bench", "--suite", "crowd"],
+     "semvo bench: error: --suite: unknown suite 'crowd' (known: default, dynamic)"),
+    (["bench", "--seeds", "901"],
+     "semvo bench: error: --seeds: only for --suite dynamic (the default suite renders fixed seeds at each "
+     "scenario's resolution)"),
+    (["bench", "--suite", "dynamic", "--seeds", "901", "901"],
+     "semvo bench: error: --seeds: need distinct world seeds >= 0, got [901, 901]"),
+    (["bench", "--suite", "dynamic", "--frames", "0"],
+     "semvo bench: error: --frames must be at least 1, got 0"),
+    (["bench", "--suite", "dynamic", "--resolution", "640"],
+     "semvo bench: error: resolution '640' must look like WIDTHxHEIGHT, e.g. 1280x960"),
+    (["bench", "--suite", "dynamic", "--results", "tests"],
+     "semvo bench: error: tests: is a folder; the results need a file name (e.g. RESULTS.md)"),
 ])
 def test_errors_are_one_line_with_exit_code_1(args, message):
     result = run_cli(*args)
@@ -60,6 +73,14 @@ def test_errors_are_one_line_with_exit_code_1(args, message):
     assert result.stderr.strip().splitlines() == [message]
 
 
+
+
+def test_bench_help_names_both_suites_and_their_options():
+    result = run_cli("bench", "--help")
+    assert result.returncode == 0
+    for option in ("--suite NAME", "--seeds SEED", "--resolution WxH", "--ransac-seeds SEED", "--results"):
+        assert option in result.stdout
+    assert "agent density 0, 1, 2, 4 and campus-crowd" in " ".join(result.stdout.split())
 
 
 def test_every_command_has_a_handler():
