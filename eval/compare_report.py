@@ -22,7 +22,7 @@ def format_compare_report(
     plotted: dict[str, dict[str, str]],
     variants: list[str],
     dose_sequences: list[DoseSequence] | None = None,
-    gated_variants: list[str] = (),
+    gated_variants: tuple[str, ...] | list[str] = (),
     dose_plot: str | None = None,
 ) -> str:
     """report.md of `semvo compare`. `results`: {sequence: {variant: figures averaged over seeds}}
