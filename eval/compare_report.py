@@ -39,7 +39,8 @@ def format_compare_report(
         "# semvo compare: with vs without semantics",
         "",
         f"Semantics source: `{semantics_source}`. Variants: `none` (gate off), `consistency` (label "
-        "consistency across frames only), `policy` (class policy only: dynamic classes and sky dropped), "
+        "consistency across frames only), `policy` (class policy only: people, riders, bicycles and "
+        "sky dropped, cars while the geometry shows them moving), "
         "`both`.",
     ]
     if any(_has_groundtruth(runs) for runs in results.values()):

@@ -58,7 +58,8 @@ def _add_run(commands: Commands) -> None:
         choices=["both", "consistency", "policy"],
         default="both",
         help="which part of the semantic gate to use: label consistency across frames, "
-        "the class policy (drop dynamic classes and sky), or both (default)",
+        "the class policy (drop people, riders, bicycles and sky; cars only when the geometry "
+        "shows them moving), or both (default)",
     )
     parser.add_argument(
         "--out", type=Path, metavar="RUN_DIR", help="run folder (default: runs/<sequence>-<date>-<time>)"
