@@ -32,24 +32,24 @@ def test_compare_writes_report_metrics_and_plots(tmp_path):
     result = semvo("compare", SAMPLE, "--out", tmp_path / "cmp", "-q")
     assert result.returncode == 0, result.stderr
     metrics = json.loads((tmp_path / "cmp" / "metrics.json").read_text())
-    runs = metrics["sequences"]["campus-dynamic-1"]
+    runs = metrics["sequences"]["campus-crowd-1"]
     assert set(runs) == {"none", "consistency", "policy", "both"}
     assert runs["none"]["semantic_rejection_rate"] == 0 and runs["both"]["semantic_rejection_rate"] > 0
     # two RANSAC seeds by default: the figures are their mean, and the seed's own effect is shown
     assert runs["both"]["ransac_seeds"] == [0, 1]
     seed_ates = [runs["both"]["runs"][seed]["ape_trans_rmse"] for seed in ("0", "1")]
     assert runs["both"]["ape_trans_rmse"] == pytest.approx(sum(seed_ates) / 2)
-    assert (tmp_path / "cmp" / "runs" / "campus-dynamic-1-none-ransac1" / "summary.json").is_file()
+    assert (tmp_path / "cmp" / "runs" / "campus-crowd-1-none-ransac1" / "summary.json").is_file()
     report = (tmp_path / "cmp" / "report.md").read_text()
     assert "change both vs none" in report and "| chance: none seed 1 vs seed 0 |" in report
     assert "## Mean over" not in report  # one sequence: its table is the mean
     for kind in ("topview", "velocity", "error"):
-        assert (tmp_path / "cmp" / "plots" / f"campus-dynamic-1_{kind}.png").stat().st_size > 1000
+        assert (tmp_path / "cmp" / "plots" / f"campus-crowd-1_{kind}.png").stat().st_size > 1000
     again = semvo("compare", *(tmp_path / "cmp" / "runs").iterdir(), "--out", tmp_path / "collected", "-q")
     assert again.returncode == 0, again.stderr
     collected = json.loads((tmp_path / "collected" / "metrics.json").read_text())["sequences"]
-    assert collected["campus-dynamic-1"]["both"]["ape_trans_rmse"] == runs["both"]["ape_trans_rmse"]
-    assert collected["campus-dynamic-1"]["both"]["ransac_seeds"] == [0, 1]
+    assert collected["campus-crowd-1"]["both"]["ape_trans_rmse"] == runs["both"]["ape_trans_rmse"]
+    assert collected["campus-crowd-1"]["both"]["ransac_seeds"] == [0, 1]
 
 
 @pytest.mark.shared_data
@@ -73,12 +73,12 @@ def test_compare_without_ground_truth_compares_smoothness_in_no_scale(tmp_path):
     report = (tmp_path / "cmp" / "report.md").read_text()
     assert "only smoothness is compared" in report and "ATE %" not in report
     assert "| variant | speed std / mean speed |" in report and "change both vs none" in report
-    runs = json.loads((tmp_path / "cmp" / "metrics.json").read_text())["sequences"]["campus-dynamic-1"]
+    runs = json.loads((tmp_path / "cmp" / "metrics.json").read_text())["sequences"]["campus-crowd-1"]
     assert set(runs) == {"none", "consistency", "policy", "both"}
     for metrics in runs.values():
         assert metrics["ape_trans_rmse_pct"] is None and 0 < metrics["relative_speed_std"] < 1
     assert runs["both"]["semantic_rejection_rate"] > 0 == runs["none"]["semantic_rejection_rate"]
-    assert (tmp_path / "cmp" / "plots" / "campus-dynamic-1_speed.png").stat().st_size > 1000
+    assert (tmp_path / "cmp" / "plots" / "campus-crowd-1_speed.png").stat().st_size > 1000
 
 
 def test_the_gate_reads_label_ids_through_the_sequences_own_class_table(tmp_path):
@@ -114,22 +114,22 @@ def test_compare_numbers_its_runs_in_the_progress_bars(tmp_path):
     result = semvo("compare", SAMPLE, "--out", tmp_path / "cmp", "--ransac-seeds", "0")
     assert result.returncode == 0, result.stderr
     for k, variant in enumerate(("none", "consistency", "policy", "both"), start=1):
-        assert f"[{k}/4] campus-dynamic-1 {variant} seed 0" in result.stderr
+        assert f"[{k}/4] campus-crowd-1 {variant} seed 0" in result.stderr
 
 
 def test_compare_on_a_sequence_too_short_to_track_reports_why_not_a_traceback(tmp_path):
-    """15 frames of the sample are too few for the odometry to start: every run is kept, and
+    """5 frames of the sample are too few for the odometry to start: every run is kept, and
     the report gives n/a and the reason for each run instead of a traceback."""
-    short = _first_frames_of_the_sample(tmp_path / "short", 15)
+    short = _first_frames_of_the_sample(tmp_path / "short", 5)
     result = semvo("compare", short, "--out", tmp_path / "cmp", "--ransac-seeds", "0", "-q")
     assert result.returncode == 0, result.stderr
     assert "Traceback" not in result.stderr
     report = (tmp_path / "cmp" / "report.md").read_text()
     assert "| none | n/a |" in report
     assert "Not evaluated: `none` seed 0:" in report and "no poses" in report
-    runs = json.loads((tmp_path / "cmp" / "metrics.json").read_text())["sequences"]["campus-dynamic-1"]
+    runs = json.loads((tmp_path / "cmp" / "metrics.json").read_text())["sequences"]["campus-crowd-1"]
     assert "no poses" in runs["both"]["runs"]["0"]["evaluation_error"]
-    assert (tmp_path / "cmp" / "runs" / "campus-dynamic-1-both" / "summary.json").is_file()
+    assert (tmp_path / "cmp" / "runs" / "campus-crowd-1-both" / "summary.json").is_file()
 
 
 def _first_frames_of_the_sample(folder: Path, frames: int) -> Path:
@@ -148,12 +148,12 @@ def _first_frames_of_the_sample(folder: Path, frames: int) -> Path:
 
 def test_compare_runs_again_into_its_own_folder(tmp_path):
     """compare owns DIR/runs/: running it again replaces the runs it left there, nothing else."""
-    short = _first_frames_of_the_sample(tmp_path / "short", 15)
+    short = _first_frames_of_the_sample(tmp_path / "short", 5)
     for _ in range(2):
         result = semvo("compare", short, "--out", tmp_path / "cmp", "--ransac-seeds", "0", "-q")
         assert result.returncode == 0, result.stderr
     runs = sorted(folder.name for folder in (tmp_path / "cmp" / "runs").iterdir())
-    assert runs == [f"campus-dynamic-1-{variant}" for variant in ("both", "consistency", "none", "policy")]
+    assert runs == [f"campus-crowd-1-{variant}" for variant in ("both", "consistency", "none", "policy")]
 
 
 def test_compare_keeps_two_sequences_of_one_name_apart(tmp_path):

@@ -173,7 +173,7 @@ def test_corrupt_labels_command_writes_labels_that_semvo_run_reads(tmp_path, cap
     assert NOISE_KINDS == tuple(kind.value for kind in NoiseKind)
     out = tmp_path / "labels"
     assert main(["corrupt-labels", str(SAMPLE), str(out), "--kind", "flicker", "--seed", "2", "-q"]) == 0
-    assert "100 label maps (flicker, seed 2" in capsys.readouterr().out
+    assert f"{len(Sequence(SAMPLE))} label maps (flicker, seed 2" in capsys.readouterr().out
     sequence = Sequence(SAMPLE)
     expected = corrupt_labels(sequence.read_semantics(5), "flicker", sequence.classes, 2, 5)
     np.testing.assert_array_equal(read_labels(out / f"{sequence.image_paths[5].stem}.png"), expected)
