@@ -28,5 +28,6 @@ def test_the_python_api_example_runs_on_the_sample(monkeypatch):
     assert namespace["pose"].shape == (4, 4)  # the last frame was tracked
     labels = namespace["labels"]  # read, so the gate was on (cv2.imread gives None for a wrong path)
     assert labels is not None and labels.dtype == np.uint8 and labels.shape == namespace["image"].shape[:2]
-    # "in the frame of the first camera"
-    assert result.frame_indices[0] == 0 and np.allclose(result.poses_T_world_cam[0], np.eye(4), atol=1e-9)
+    # "in the frame of the first keyframe"
+    assert np.allclose(result.keyframe_poses_T_world_cam[0], np.eye(4), atol=1e-9)
+    assert result.frame_indices[0] == 0

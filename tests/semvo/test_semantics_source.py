@@ -96,7 +96,9 @@ def test_semvo_run_takes_unfolded_labels_with_the_flag_and_says_so_without(tmp_p
     import subprocess
     import sys
 
-    folder = _panorama_labels(tmp_path / "pano", frames=100)
+    from semvo.io import Sequence
+
+    folder = _panorama_labels(tmp_path / "pano", frames=len(Sequence(SAMPLE)))
 
     def run(*extra):
         command = [sys.executable, "-m", "semvo.cli", "run", str(SAMPLE), "--semantics", "files",

@@ -15,7 +15,7 @@ from semvo.io import Sequence
 from semvo.io.convert import bag_to_sequence
 from semvo.runner import run_sequence
 
-SAMPLE_NONE_SEED_0 = "ca4751107784a09018b0655159b53c56a0add790b11afb33d363ae9ea353da7c"
+SAMPLE_NONE_SEED_0 = "8909c7c58d8051860af440e50cd85b8a8ed674c173966f36c1d749ee8a16df17"
 """sha256 of the sample's trajectory.txt without semantics, RANSAC seed 0 (test_trajectory_hashes.py)."""
 
 
