@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from semvo.camera.base import Camera, Mount
+from semvo.camera.pinhole import intrinsics
 from semvo.errors import CalibrationError
 
 NEWTON_STEPS = 8
@@ -39,9 +40,7 @@ class KannalaBrandtCamera(Camera):
                  mount: Mount | str = Mount.UP, static_mask=None, source: str = "<calibration>"):
         super().__init__(width, height, mount)
         self.source = source
-        self.fx, self.fy, self.cx, self.cy = (float(v) for v in (fx, fy, cx, cy))
-        if not (self.fx > 0 and self.fy > 0):
-            raise CalibrationError(f"{source}: focal lengths must be positive, got {fx}, {fy}")
+        self.fx, self.fy, self.cx, self.cy = intrinsics(source, fx, fy, cx, cy)
         self.distortion = np.asarray(distortion, dtype=np.float64).ravel()
         if len(self.distortion) != 4 or not np.all(np.isfinite(self.distortion)):
             raise CalibrationError(f"{source}: equidistant distortion needs 4 numbers (k1 k2 k3 k4), "

@@ -10,6 +10,16 @@ from semvo.errors import CalibrationError
 UNDISTORT_ITERATIONS = 40
 
 
+
+def intrinsics(source: str, fx, fy, cx, cy) -> tuple[float, float, float, float]:
+    """(fx, fy, cx, cy) in pixels as floats; CalibrationError naming `source` unless both focal
+    lengths are positive."""
+    fx, fy, cx, cy = (float(v) for v in (fx, fy, cx, cy))
+    if not (fx > 0 and fy > 0):
+        raise CalibrationError(f"{source}: focal lengths must be positive, got {fx}, {fy}")
+    return fx, fy, cx, cy
+
+
 class PinholeCamera(Camera):
     """Pinhole model: pixel = K * distort(x / z, y / z); only rays with z > 0 project.
 
@@ -25,9 +35,7 @@ class PinholeCamera(Camera):
                  mount: Mount | str = Mount.UP, static_mask=None, source: str = "<calibration>"):
         super().__init__(width, height, mount)
         self.source = source
-        self.fx, self.fy, self.cx, self.cy = (float(v) for v in (fx, fy, cx, cy))
-        if not (self.fx > 0 and self.fy > 0):
-            raise CalibrationError(f"{source}: focal lengths must be positive, got {fx}, {fy}")
+        self.fx, self.fy, self.cx, self.cy = intrinsics(source, fx, fy, cx, cy)
         coeffs = np.zeros(5)
         if distortion is not None:
             distortion = np.asarray(distortion, dtype=np.float64).ravel()
