@@ -74,7 +74,9 @@ def logged(tmp_path_factory) -> Logged:
     path = write_cylinder_sequence(texture_panorama(root / "panorama.png"), CALIB_640, root / "seq",
                                    frames=FRAMES, radius_m=12.0)
     sequence = Sequence(path)
-    odometry = Odometry(make_config(), sequence.camera, sequence.classes)
+    # The car quarter is dropped at once (not verified by the geometry), so no landmark is a car's.
+    drop_cars = {"semantics": {"gate": {"policy_verifies_motion": False}}}
+    odometry = Odometry(make_config("default", drop_cars), sequence.camera, sequence.classes)
     rrd = root / "run" / "run.rrd"
     infos = []
     with RerunLogger(sequence.camera, sequence.classes, save_path=rrd, every=EVERY,
