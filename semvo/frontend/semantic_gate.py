@@ -163,6 +163,17 @@ def _single_class(sets: np.ndarray) -> np.ndarray:
     return (sets != 0) & ((sets & (sets - np.uint64(1))) == 0)
 
 
+def _pixel_indices(pixels: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rows, cols, finite) of `pixels` [N, 2] (x, y) in an image of `shape` (H, W): rounded to the
+    nearest pixel and clipped to the image; non-finite pixels read (0, 0) and are False in `finite`."""
+    pixels = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+    finite = np.all(np.isfinite(pixels), axis=1)
+    pixels = np.where(finite[:, None], pixels, 0.0)
+    cols = np.clip(np.rint(pixels[:, 0]).astype(np.intp), 0, shape[1] - 1)
+    rows = np.clip(np.rint(pixels[:, 1]).astype(np.intp), 0, shape[0] - 1)
+    return rows, cols, finite
+
+
 def sample_label_sets(labels: np.ndarray, pixels: np.ndarray, window_px: int,
                       bit_of_label: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Label sets and centre labels of pixels in a label map, by direct window reads.
@@ -176,15 +187,11 @@ def sample_label_sets(labels: np.ndarray, pixels: np.ndarray, window_px: int,
         sets uint64 [N] (bitwise or of the window's bits) and centre labels uint8 [N].
     """
     height, width = labels.shape
-    pixels = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
-    finite = np.all(np.isfinite(pixels), axis=1)
-    pixels = np.where(finite[:, None], pixels, 0.0)
-    cols = np.clip(np.rint(pixels[:, 0]).astype(np.intp), 0, width - 1)
-    rows = np.clip(np.rint(pixels[:, 1]).astype(np.intp), 0, height - 1)
+    rows, cols, finite = _pixel_indices(pixels, labels.shape)
     offsets = np.arange(-window_px, window_px + 1, dtype=np.intp)
     window_rows = np.clip(rows[:, None, None] + offsets[None, :, None], 0, height - 1)
     window_cols = np.clip(cols[:, None, None] + offsets[None, None, :], 0, width - 1)
-    window = labels[window_rows, window_cols].reshape(len(pixels), -1)
+    window = labels[window_rows, window_cols].reshape(len(rows), -1)
     sets = np.bitwise_or.reduce(bit_of_label[window], axis=1)
     centre = labels[rows, cols]
     sets[~finite] = 0
@@ -287,11 +294,7 @@ class SemanticGate:
         if not movers.any():
             return np.zeros(len(pixels), dtype=bool)
         near = cv2.dilate(movers, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8))
-        height, width = labels.shape
-        finite = np.all(np.isfinite(pixels), axis=1)
-        pixels = np.where(finite[:, None], pixels, 0.0)
-        cols = np.clip(np.rint(pixels[:, 0]).astype(np.intp), 0, width - 1)
-        rows = np.clip(np.rint(pixels[:, 1]).astype(np.intp), 0, height - 1)
+        rows, cols, finite = _pixel_indices(pixels, labels.shape)
         return (near[rows, cols] > 0) & finite
 
     def _objects_at(self, labels: np.ndarray, pixels: np.ndarray) -> np.ndarray:
@@ -299,10 +302,8 @@ class SemanticGate:
         each of `pixels` [N, 2] (x, y), rounded."""
         verified = self._probation_label[labels].view(np.uint8)
         _, regions = cv2.connectedComponents(verified, connectivity=8, ltype=cv2.CV_32S)
-        height, width = labels.shape
-        cols = np.clip(np.rint(pixels[:, 0]).astype(np.intp), 0, width - 1)
-        rows = np.clip(np.rint(pixels[:, 1]).astype(np.intp), 0, height - 1)
-        return regions[rows, cols]
+        rows, cols, finite = _pixel_indices(pixels, labels.shape)
+        return np.where(finite, regions[rows, cols], 0)
 
     def agrees(self, ref_set: np.ndarray, pixels: np.ndarray,
                labels_annular: np.ndarray | None) -> np.ndarray:

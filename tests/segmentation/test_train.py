@@ -96,37 +96,10 @@ def test_bad_input_is_one_line_and_exit_code_1(tmp_path, capsys, labelled_folder
     message = capsys.readouterr().err.strip()
     assert message == f"error: {tmp_path / 'nowhere'}: no such folder (needed by the camvid layout)"
     assert not (tmp_path / "run").exists()
-    assert (
-        train(
-            tmp_path / "run",
-            "--classes",
-            three_class_table,
-            "--train",
-            f"folders:{labelled_folder}",
-            "--batch",
-            "2",
-        )
-        == 1
-    )
+    folders = ["--classes", three_class_table, "--train", f"folders:{labelled_folder}", "--batch", "2"]
+    assert train(tmp_path / "run", *folders) == 1
     assert "give a limit" in capsys.readouterr().err
-    assert (
-        train(
-            tmp_path / "run",
-            "--classes",
-            three_class_table,
-            "--train",
-            f"folders:{labelled_folder}",
-            "--batch",
-            "2",
-            "--steps",
-            "1",
-            "--segments",
-            "4",
-            "--crop",
-            "96x32",
-        )
-        == 1
-    )
+    assert train(tmp_path / "run", *folders, "--steps", "1", "--segments", "4", "--crop", "96x32") == 1
     assert "--crop 96x32: with 4 segments the width must be a multiple of 128" in capsys.readouterr().err
     assert train(tmp_path / "other", "--resume", "--steps", "1") == 1
     assert "last.pt: no such checkpoint" in capsys.readouterr().err
